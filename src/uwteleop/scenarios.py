@@ -1,0 +1,72 @@
+"""Named set-ups: the paper's three simulations of Sec. 6 (Figs. 4-6) and variants.
+
+A :class:`Scenario` is plain data (name, description, overrides of the default Config); a user copies
+one, changes it, or writes the same as a TOML file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .errors import ConfigError
+from .params import Config
+
+__all__ = ["Scenario", "SCENARIOS", "get_scenario"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named configuration: ``config()`` applies ``overrides`` (dotted keys) to the defaults."""
+
+    name: str
+    description: str
+    overrides: dict = field(default_factory=dict)
+    figure: str = ""
+
+    def config(self, base: Config | None = None) -> Config:
+        return (base or Config()).with_overrides(self.overrides)
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(
+            "free",
+            "Free motion (Fig. 4): the slave tracks the master with no object; the operator feels the "
+            "master's inertia only, at high frequency.",
+            {"environment.enabled": False},
+            figure="Fig. 4",
+        ),
+        Scenario(
+            "contact",
+            "Continuous contact (Fig. 5): the slave presses a soft object (Z_e = 50 + 1000/s) whose "
+            "surface is at x = 0, touching from t = 0.",
+            {"environment.enabled": True, "environment.x_wall": 0.0},
+            figure="Fig. 5",
+        ),
+        Scenario(
+            "intermittent",
+            "Intermittent contact (Fig. 6): the slave starts at 0 and meets the object at x = 0.1 m "
+            "about 1 s later, stays in contact, then leaves it.",
+            {"environment.enabled": True, "environment.x_wall": 0.1},
+            figure="Fig. 6",
+        ),
+        Scenario(
+            "free-friction",
+            "Free motion with master friction (Coulomb 2 N, Stribeck 3 N, viscous 1 N s/m): what the "
+            "DOB is for (Sec. 4). Not in the paper's Sec. 6.",
+            {"environment.enabled": False, "master.F_c": 2.0, "master.F_s": 3.0, "master.F_v": 1.0},
+        ),
+    )
+}
+
+PAPER_SCENARIOS = ("free", "contact", "intermittent")
+
+
+def get_scenario(name) -> Scenario:
+    """A Scenario by name (or the object itself)."""
+    if isinstance(name, Scenario):
+        return name
+    if not isinstance(name, str) or name not in SCENARIOS:
+        raise ConfigError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+    return SCENARIOS[name]
