@@ -26,7 +26,7 @@ from .models import master_body, rk4_period, slave_body
 from .params import Config
 
 __all__ = ["pack", "initial_controller_state", "sense_and_control", "step_period", "run_kernel",
-           "simulate_config"]
+           "measurement_noise", "simulate_config"]
 
 
 def pack(cfg: Config) -> np.ndarray:
@@ -78,11 +78,13 @@ def initial_controller_state(cfg: Config) -> np.ndarray:
 
 
 @njit(cache=True)
-def sense_and_control(k, x, c, held, p, sig, substeps, row):
+def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
     """Sample k: sense at t_k, run the master and slave controllers, log the sample.
 
     x (4,) plant state [x_m, v_m, x_s, v_s]; c controller state, updated; held (2,) [u_m, tau_s] of the
-    last period, replaced by the new ones; row (N_LOG,) receives the log of sample k.
+    last period, replaced by the new ones; noise (n_samples + 1, 6) scaled measurement noise on
+    [x_m, v_m, f_h, x_s, v_s, f_s], or (0, 6) for none; row (N_LOG,) receives the log of sample k
+    (true values, not the measured ones).
     Returns 0 if the controller outputs are finite, else 1 + the index into WATCHED.
     """
     j = 2 * substeps * k
@@ -92,9 +94,14 @@ def sense_and_control(k, x, c, held, p, sig, substeps, row):
     # sense at t_k (the inputs of the last period are still held: the sensors read t_k^-)
     a_m, f_h = master_body(x_m, v_m, held[0], f_op, tau_dist, p)
     _, f_s = slave_body(x_s, v_s, held[1], m_ad, m_ad_dot, d, p)
-    # control: master (DOB + force reflection), then slave (ASMC)
-    tau_m, u_m, d_hat = master_control(x_m, v_m, f_h, f_s, c, p)
-    tau_s, e, phi = slave_control(x_m, v_m, a_m, x_s, v_s, c, p)
+    # control: master (DOB + force reflection), then slave (ASMC), on the measured signals
+    if noise.shape[0] > 0:
+        n = noise[k]
+        ym, yv, yfh, ys, yvs, yfs = x_m + n[0], v_m + n[1], f_h + n[2], x_s + n[3], v_s + n[4], f_s + n[5]
+    else:
+        ym, yv, yfh, ys, yvs, yfs = x_m, v_m, f_h, x_s, v_s, f_s
+    tau_m, u_m, d_hat = master_control(ym, yv, yfh, yfs, c, p)
+    tau_s, e, phi = slave_control(ym, yv, a_m, ys, yvs, c, p)
     held[0] = u_m
     held[1] = tau_s
     row[L.L_T] = k * p[L.P_T]
@@ -119,12 +126,12 @@ def sense_and_control(k, x, c, held, p, sig, substeps, row):
 
 
 @njit(cache=True)
-def step_period(k, x, c, held, p, sig, substeps, row):
+def step_period(k, x, c, held, p, sig, substeps, noise, row):
     """One control period k of the loop: sense -> control -> hold -> integrate over [t_k, t_k + T].
 
     Returns 0 if all is finite and within sim.state_limit, else 1 + the index into WATCHED.
     """
-    code = sense_and_control(k, x, c, held, p, sig, substeps, row)
+    code = sense_and_control(k, x, c, held, p, sig, substeps, noise, row)
     if code != 0:
         return code
     x_m, v_m, x_s, v_s = rk4_period(x[0], x[1], x[2], x[3], held[0], held[1], sig,
@@ -138,7 +145,7 @@ def step_period(k, x, c, held, p, sig, substeps, row):
 
 
 @njit(cache=True)
-def run_kernel(x, c, p, sig, n_samples, substeps, log):
+def run_kernel(x, c, p, sig, n_samples, substeps, noise, log):
     """Run samples 0 .. n_samples - 1 (integrating after each), then sense and control sample n_samples.
 
     ``log`` has n_samples + 1 rows.  Returns (n_logged, code): rows 0 .. n_logged - 1 are filled;
@@ -147,11 +154,20 @@ def run_kernel(x, c, p, sig, n_samples, substeps, log):
     """
     held = np.zeros(2)
     for k in range(n_samples):
-        code = step_period(k, x, c, held, p, sig, substeps, log[k])
+        code = step_period(k, x, c, held, p, sig, substeps, noise, log[k])
         if code != 0:
             return k + 1, code
-    code = sense_and_control(n_samples, x, c, held, p, sig, substeps, log[n_samples])
+    code = sense_and_control(n_samples, x, c, held, p, sig, substeps, noise, log[n_samples])
     return n_samples + 1, code
+
+
+def measurement_noise(cfg: Config, n_samples: int) -> np.ndarray:
+    """Scaled noise on [x_m, v_m, f_h, x_s, v_s, f_s] for samples 0..n_samples, or shape (0, 6) if off."""
+    sim = cfg.sim
+    if sim.noise_x == 0.0 and sim.noise_v == 0.0 and sim.noise_f == 0.0:
+        return np.zeros((0, 6))
+    scale = np.array([sim.noise_x, sim.noise_v, sim.noise_f] * 2)
+    return np.random.default_rng(sim.seed).standard_normal((n_samples + 1, 6)) * scale
 
 
 def simulate_config(cfg: Config, name: str = "custom"):
@@ -165,7 +181,7 @@ def simulate_config(cfg: Config, name: str = "custom"):
     x = np.array([cfg.master.x0, cfg.master.v0, cfg.slave.x0, cfg.slave.v0])
     log = np.empty((n + 1, L.N_LOG))
     t0 = time.perf_counter()
-    n_logged, code = run_kernel(x, c, p, sig, n, cfg.sim.substeps, log)
+    n_logged, code = run_kernel(x, c, p, sig, n, cfg.sim.substeps, measurement_noise(cfg, n), log)
     wall = time.perf_counter() - t0
     traj = Trajectory.from_log(log[:n_logged], cfg, name=name, wall_time=wall)
     if code != 0:
