@@ -70,3 +70,53 @@ def get_scenario(name) -> Scenario:
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
     return SCENARIOS[name]
+
+
+class OneDofFamily:
+    """The 1-DOF scenarios behind the CLI (the n-DOF ones have the same interface, ``uwteleop.ndof``)."""
+
+    scenarios = {name: sc.description for name, sc in SCENARIOS.items()}
+
+    def resolve(self, name: str, config_file=None, overrides: dict | None = None) -> Config:
+        """The scenario's Config, then the file's keys, then the overrides (later wins)."""
+        cfg = get_scenario(name).config()
+        if config_file is not None:
+            cfg = Config.from_toml(config_file, base=cfg)
+        if overrides:
+            cfg = cfg.with_overrides(overrides)
+        return cfg
+
+    def simulate_config(self, cfg: Config, name: str):
+        from .sim import simulate_config
+
+        return simulate_config(cfg, name=name)
+
+    def figures(self, traj) -> dict:
+        from .plots import details_figure, paper_figure
+
+        return {"positions_forces": paper_figure(traj)[0], "details": details_figure(traj)[0]}
+
+
+ONE_DOF = OneDofFamily()
+
+
+def families() -> list:
+    """The scenario families available: 1-DOF always, n-DOF when its dependencies import."""
+    out = [ONE_DOF]
+    try:
+        from .ndof import FAMILY
+    except ImportError:
+        return out
+    return out + [FAMILY]
+
+
+def find_family(name: str):
+    """The family that has scenario ``name`` (ConfigError listing all names otherwise)."""
+    if name in ONE_DOF.scenarios:
+        return ONE_DOF
+    fams = families()
+    for fam in fams[1:]:
+        if name in fam.scenarios:
+            return fam
+    known = [n for fam in fams for n in fam.scenarios]
+    raise ConfigError(f"unknown scenario {name!r}; known: {', '.join(known)}")
