@@ -60,7 +60,7 @@ def dob_discrete(tau_c: float, m_n: float, b_n: float, T: float, method: str = "
     (2.4e5 N/m at the defaults), and the half-sample delay of a step-invariant equivalent turns it into
     an error of ~T/2 * 2.4e5 ~ 120 N/(m rad/s) at low frequency, where the true value is ~2 N/m.
     Measured relative errors of the discrete frequency response at 1-10 rad/s (T = 1 ms): tustin
-    2e-7..2e-5 (q) and 1e-11..1e-7 (w); zoh 1e-2 (q) and 1e-7..1e-5 (w).
+    2e-7..2e-5 (q) and 1e-11..1e-7 (w); zoh 1e-2 (q) and w T / 2 (w, the half-sample delay of the hold).
     """
     from scipy.linalg import expm  # scipy.signal costs a second of import time; linalg is enough
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 from numba import njit
@@ -100,6 +101,9 @@ def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
         ym, yv, yfh, ys, yvs, yfs = x_m + n[0], v_m + n[1], f_h + n[2], x_s + n[3], v_s + n[4], f_s + n[5]
     else:
         ym, yv, yfh, ys, yvs, yfs = x_m, v_m, f_h, x_s, v_s, f_s
+    row[L.L_ALPHA_HAT_0], row[L.L_ALPHA_HAT_1], row[L.L_ALPHA_HAT_2] = \
+        c[L.C_ALPHA0], c[L.C_ALPHA1], c[L.C_ALPHA2]          # the estimates used at t_k (before update)
+    row[L.L_ETA_HAT_0], row[L.L_ETA_HAT_1], row[L.L_ETA_HAT_2] = c[L.C_ETA0], c[L.C_ETA1], c[L.C_ETA2]
     tau_m, u_m, d_hat = master_control(ym, yv, yfh, yfs, c, p)
     tau_s, e, phi = slave_control(ym, yv, a_m, ys, yvs, c, p)
     held[0] = u_m
@@ -109,9 +113,6 @@ def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
     row[L.L_F_OP], row[L.L_F_H], row[L.L_F_S] = f_op, f_h, f_s
     row[L.L_TAU_M], row[L.L_U_M], row[L.L_TAU_S], row[L.L_D_HAT] = tau_m, u_m, tau_s, d_hat
     row[L.L_E], row[L.L_PHI] = e, phi
-    row[L.L_ALPHA_HAT_0], row[L.L_ALPHA_HAT_1], row[L.L_ALPHA_HAT_2] = \
-        c[L.C_ALPHA0], c[L.C_ALPHA1], c[L.C_ALPHA2]
-    row[L.L_ETA_HAT_0], row[L.L_ETA_HAT_1], row[L.L_ETA_HAT_2] = c[L.C_ETA0], c[L.C_ETA1], c[L.C_ETA2]
     row[L.L_M_AD], row[L.L_D], row[L.L_TAU_DIST] = m_ad, d, tau_dist
     if not math.isfinite(u_m):
         return 5
@@ -184,6 +185,14 @@ def simulate_config(cfg: Config, name: str = "custom"):
     n_logged, code = run_kernel(x, c, p, sig, n, cfg.sim.substeps, measurement_noise(cfg, n), log)
     wall = time.perf_counter() - t0
     traj = Trajectory.from_log(log[:n_logged], cfg, name=name, wall_time=wall)
+    gain, limit = traj.metrics["boundary_layer_gain_max"], traj.metrics["boundary_layer_gain_limit"]
+    if gain > limit:
+        warnings.warn(
+            f"asmc.eps = {cfg.asmc.eps!r}: eta_hat_1 grew until K_d + eta_hat_1/eps = {gain:.4g} N s/m, "
+            f"beyond the discrete stability limit 2 m_min / T = {limit:.4g} (MODEL.md); widen asmc.eps "
+            "or lower asmc.Omega",
+            stacklevel=2,
+        )
     if code != 0:
         signal = L.WATCHED[code - 1]
         t_bad = (n_logged if code <= 4 else n_logged - 1) * cfg.sim.T
