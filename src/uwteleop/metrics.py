@@ -9,15 +9,29 @@
 - divergence flag and where;
 - the largest gain inside the boundary layer, K_d + eta_hat_1/eps, against the discrete limit 2 m / T
   (MODEL.md).
+
+One implementation, two callers.  Every metric is a *streaming* accumulation over the samples: the
+compiled :func:`accumulate` takes one sample and updates a small per-run vector ``acc`` (layout
+``A_*`` below), :func:`finalize` turns a batch of such vectors into the metrics.  :func:`compute_metrics`
+runs the accumulator over a stored Trajectory; the batched engine (:mod:`uwteleop.batch`) calls the
+same :func:`accumulate` inside its time loop, so a Monte Carlo study of 10 000 runs gets the same
+numbers, bit for bit, without keeping 10 000 trajectories in memory.  Sums are sequential (not numpy's
+pairwise summation): the two callers agree exactly; against a pairwise sum the RMS values differ in
+the last bits only.
 """
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
+import numpy as np
+from numba import njit
+
+from . import layout as L
 from .params import Config
 
-__all__ = ["compute_metrics", "contact_intervals", "METRIC_COLUMNS"]
+__all__ = ["compute_metrics", "contact_intervals", "METRIC_COLUMNS", "SCALAR_METRICS", "accumulate",
+           "accumulate_row", "new_accumulator", "finalize", "N_ACC"]
 
 METRIC_COLUMNS = (
     "rms_pos_error", "max_pos_error", "rms_pos_error_steady", "max_pos_error_steady",
@@ -25,13 +39,136 @@ METRIC_COLUMNS = (
     "peak_tau_s", "peak_u_m", "chattering_tau_s", "chattering_ratio", "n_contacts", "diverged",
 )
 
+# Every per-run number :func:`finalize` gives (float arrays); the vector metrics of compute_metrics
+# (final_alpha_hat, final_eta_hat) appear as one column per component.
+SCALAR_METRICS = (
+    "rms_pos_error", "max_pos_error", "rms_pos_error_steady", "max_pos_error_steady",
+    "rms_force_error", "max_force_error", "rms_force_error_steady", "max_force_error_steady",
+    "peak_tau_s", "peak_u_m", "chattering_tau_s", "chattering_ratio", "n_contacts",
+    "boundary_layer_gain_max",
+    "final_alpha_hat_0", "final_alpha_hat_1", "final_alpha_hat_2",
+    "final_eta_hat_0", "final_eta_hat_1", "final_eta_hat_2", "t_end",
+)
 
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+# accumulator layout: counts, sums of squares, running maxima, the last two steady tau_s, contact state
+_A = """
+N N_ST SUM_EX2 MAX_EX SUM_EX2_ST MAX_EX_ST SUM_EF2 MAX_EF SUM_EF2_ST MAX_EF_ST MAX_TAU MAX_UM
+SUM_TAU2_ST TAU_P1 TAU_P2 SUM_D2 N_D2 ON N_CONTACTS MAX_ETA0 T_END AL0 AL1 AL2 ET0 ET1 ET2
+""".split()
+for _i, _n in enumerate(_A):
+    globals()["A_" + _n] = _i
+N_ACC = len(_A)
+_MAX_SLOTS = ("MAX_EX", "MAX_EX_ST", "MAX_EF", "MAX_EF_ST", "MAX_TAU", "MAX_UM", "MAX_ETA0")
 
 
-def _max_abs(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x))) if x.size else float("nan")
+def new_accumulator(n_runs: int = 1) -> np.ndarray:
+    """Fresh accumulators, shape (n_runs, N_ACC): zero sums, -inf maxima."""
+    acc = np.zeros((n_runs, N_ACC))
+    for name in _MAX_SLOTS:
+        acc[:, globals()["A_" + name]] = -np.inf
+    return acc
+
+
+@njit(cache=True)
+def _running_max(m, v):
+    """max(m, v) that keeps a NaN once seen (as numpy's max of an array with a NaN is NaN)."""
+    if m != m:
+        return m
+    if v != v or v > m:
+        return v
+    return m
+
+
+@njit(cache=True)
+def accumulate(acc, t, x_m, x_s, f_h, f_s, tau_s, u_m, alpha0, alpha1, alpha2, eta0, eta1, eta2,
+               t_transient):
+    """Add one sample (time t [s] and the logged signals at t) to the accumulator ``acc`` (N_ACC,)."""
+    ex = x_m - x_s
+    ef = f_h - f_s
+    aex, aef = abs(ex), abs(ef)
+    acc[A_N] += 1.0
+    acc[A_SUM_EX2] += ex * ex
+    acc[A_MAX_EX] = _running_max(acc[A_MAX_EX], aex)
+    acc[A_SUM_EF2] += ef * ef
+    acc[A_MAX_EF] = _running_max(acc[A_MAX_EF], aef)
+    acc[A_MAX_TAU] = _running_max(acc[A_MAX_TAU], abs(tau_s))
+    acc[A_MAX_UM] = _running_max(acc[A_MAX_UM], abs(u_m))
+    acc[A_MAX_ETA0] = _running_max(acc[A_MAX_ETA0], eta0)
+    if t >= t_transient:
+        n_st = acc[A_N_ST]
+        acc[A_SUM_EX2_ST] += ex * ex
+        acc[A_MAX_EX_ST] = _running_max(acc[A_MAX_EX_ST], aex)
+        acc[A_SUM_EF2_ST] += ef * ef
+        acc[A_MAX_EF_ST] = _running_max(acc[A_MAX_EF_ST], aef)
+        acc[A_SUM_TAU2_ST] += tau_s * tau_s
+        if n_st >= 2.0:
+            # second difference as numpy's diff(diff(tau)): (tau_k - tau_k-1) - (tau_k-1 - tau_k-2)
+            d2 = (tau_s - acc[A_TAU_P1]) - (acc[A_TAU_P1] - acc[A_TAU_P2])
+            acc[A_SUM_D2] += d2 * d2
+            acc[A_N_D2] += 1.0
+        acc[A_TAU_P2] = acc[A_TAU_P1]
+        acc[A_TAU_P1] = tau_s
+        acc[A_N_ST] = n_st + 1.0
+    on = f_s > 0.0
+    if on and acc[A_ON] == 0.0:
+        acc[A_N_CONTACTS] += 1.0
+    acc[A_ON] = 1.0 if on else 0.0
+    acc[A_T_END] = t
+    acc[A_AL0], acc[A_AL1], acc[A_AL2] = alpha0, alpha1, alpha2
+    acc[A_ET0], acc[A_ET1], acc[A_ET2] = eta0, eta1, eta2
+
+
+@njit(cache=True)
+def accumulate_row(acc, row, t_transient):
+    """:func:`accumulate` one logged row (layout ``uwteleop.layout.LOG_NAMES``)."""
+    accumulate(acc, row[L.L_T], row[L.L_X_M], row[L.L_X_S], row[L.L_F_H], row[L.L_F_S],
+               row[L.L_TAU_S], row[L.L_U_M], row[L.L_ALPHA_HAT_0], row[L.L_ALPHA_HAT_1],
+               row[L.L_ALPHA_HAT_2], row[L.L_ETA_HAT_0], row[L.L_ETA_HAT_1], row[L.L_ETA_HAT_2],
+               t_transient)
+
+
+@njit(cache=True)
+def _accumulate_series(acc, t, x_m, x_s, f_h, f_s, tau_s, u_m, al0, al1, al2, et0, et1, et2,
+                       t_transient):
+    for i in range(t.shape[0]):
+        accumulate(acc, t[i], x_m[i], x_s[i], f_h[i], f_s[i], tau_s[i], u_m[i], al0[i], al1[i], al2[i],
+                   et0[i], et1[i], et2[i], t_transient)
+
+
+def finalize(acc: np.ndarray, K_d, eps) -> dict[str, np.ndarray]:
+    """Metrics of a batch of accumulators ``acc`` (B, N_ACC); K_d, eps (B,) or scalars [N s/m, m/s].
+
+    Returns {name: ndarray (B,)} for every name of SCALAR_METRICS.  Empty sets give NaN.
+    """
+    acc = np.atleast_2d(acc)
+    a = {name: acc[:, globals()["A_" + name]] for name in _A}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        def rms(s, n):
+            return np.where(n > 0, np.sqrt(s / n), np.nan)
+
+        def mx(m, n):
+            return np.where(n > 0, m, np.nan)
+
+        n, n_st = a["N"], a["N_ST"]
+        chat = rms(a["SUM_D2"], a["N_D2"])
+        rms_tau = rms(a["SUM_TAU2_ST"], n_st)
+        out = dict(
+            rms_pos_error=rms(a["SUM_EX2"], n), max_pos_error=mx(a["MAX_EX"], n),
+            rms_pos_error_steady=rms(a["SUM_EX2_ST"], n_st), max_pos_error_steady=mx(a["MAX_EX_ST"], n_st),
+            rms_force_error=rms(a["SUM_EF2"], n), max_force_error=mx(a["MAX_EF"], n),
+            rms_force_error_steady=rms(a["SUM_EF2_ST"], n_st),
+            max_force_error_steady=mx(a["MAX_EF_ST"], n_st),
+            peak_tau_s=mx(a["MAX_TAU"], n), peak_u_m=mx(a["MAX_UM"], n),
+            chattering_tau_s=chat,
+            chattering_ratio=np.where(rms_tau > 0, chat / rms_tau, np.nan),
+            n_contacts=a["N_CONTACTS"].copy(),
+            boundary_layer_gain_max=np.where(n > 0, K_d + a["MAX_ETA0"] / eps, np.nan),
+        )
+        for i in range(3):
+            out[f"final_alpha_hat_{i}"] = mx(a[f"AL{i}"], n)
+            out[f"final_eta_hat_{i}"] = mx(a[f"ET{i}"], n)
+        out["t_end"] = np.where(n > 0, a["T_END"], 0.0)
+    return {k: np.asarray(out[k], dtype=float) for k in SCALAR_METRICS}
 
 
 def contact_intervals(t: np.ndarray, f_s: np.ndarray) -> list[list[float]]:
@@ -51,28 +188,29 @@ def contact_intervals(t: np.ndarray, f_s: np.ndarray) -> list[list[float]]:
 
 def compute_metrics(traj, cfg: Config) -> dict:
     """Metrics of a Trajectory (see the module docstring); plain floats, JSON-ready."""
-    t = traj.t
-    ex = traj["x_m"] - traj["x_s"]
-    ef = traj["f_h"] - traj["f_s"]
-    steady = t >= cfg.sim.t_transient
-    tau = traj["tau_s"]
-    d2 = np.diff(tau[steady], 2)
-    chat = _rms(d2) if d2.size else float("nan")
-    rms_tau = _rms(tau[steady])
-    contacts = contact_intervals(t, traj["f_s"])
-    gain = cfg.asmc.K_d + float(np.max(traj["eta_hat_0"])) / cfg.asmc.eps
+    acc = new_accumulator(1)
+    f64 = np.ascontiguousarray
+    _accumulate_series(acc[0], f64(traj.t, dtype=float),
+                       *(f64(traj[n], dtype=float) for n in ("x_m", "x_s", "f_h", "f_s", "tau_s", "u_m",
+                                                             "alpha_hat_0", "alpha_hat_1", "alpha_hat_2",
+                                                             "eta_hat_0", "eta_hat_1", "eta_hat_2")),
+                       float(cfg.sim.t_transient))
+    m = {k: float(v[0]) for k, v in finalize(acc, cfg.asmc.K_d, cfg.asmc.eps).items()}
+    contacts = contact_intervals(traj.t, traj["f_s"])
+    assert len(contacts) == int(m["n_contacts"])
     return dict(
-        rms_pos_error=_rms(ex), max_pos_error=_max_abs(ex),
-        rms_pos_error_steady=_rms(ex[steady]), max_pos_error_steady=_max_abs(ex[steady]),
-        rms_force_error=_rms(ef), max_force_error=_max_abs(ef),
-        rms_force_error_steady=_rms(ef[steady]), max_force_error_steady=_max_abs(ef[steady]),
-        peak_tau_s=_max_abs(tau), peak_u_m=_max_abs(traj["u_m"]),
-        chattering_tau_s=chat,
-        chattering_ratio=chat / rms_tau if rms_tau > 0 else float("nan"),
+        rms_pos_error=m["rms_pos_error"], max_pos_error=m["max_pos_error"],
+        rms_pos_error_steady=m["rms_pos_error_steady"], max_pos_error_steady=m["max_pos_error_steady"],
+        rms_force_error=m["rms_force_error"], max_force_error=m["max_force_error"],
+        rms_force_error_steady=m["rms_force_error_steady"],
+        max_force_error_steady=m["max_force_error_steady"],
+        peak_tau_s=m["peak_tau_s"], peak_u_m=m["peak_u_m"],
+        chattering_tau_s=m["chattering_tau_s"], chattering_ratio=m["chattering_ratio"],
         contact_intervals=contacts, n_contacts=len(contacts),
-        boundary_layer_gain_max=gain, boundary_layer_gain_limit=cfg.boundary_layer_gain_limit(),
-        final_alpha_hat=[float(traj[f"alpha_hat_{i}"][-1]) for i in range(3)],
-        final_eta_hat=[float(traj[f"eta_hat_{i}"][-1]) for i in range(3)],
-        t_end=float(t[-1]) if t.size else 0.0,
+        boundary_layer_gain_max=m["boundary_layer_gain_max"],
+        boundary_layer_gain_limit=cfg.boundary_layer_gain_limit(),
+        final_alpha_hat=[m[f"final_alpha_hat_{i}"] for i in range(3)],
+        final_eta_hat=[m[f"final_eta_hat_{i}"] for i in range(3)],
+        t_end=m["t_end"],
         diverged=traj.diverged is not None,
     )

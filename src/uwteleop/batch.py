@@ -1,0 +1,335 @@
+"""The batched, time-major engine: B runs of the 1-DOF loop advance together.
+
+A batch is B Configs.  Per run the engine holds the plant state x (4,), the controller state c, the
+held inputs (2,), the parameter vector p of :func:`uwteleop.sim.pack`, and a metrics accumulator
+(:mod:`uwteleop.metrics`).  The loop is time-major (DESIGN.md, "The hot path")::
+
+    for each block of members (in parallel over the cores, numba.prange):
+        for k = 0 .. n:                       # control periods
+            for each member b of the block:   # the same compiled step as a single run
+                sim.step_period(k, x[b], c[b], held[b], p[b], sig[g(b)], ...)  -> row
+                metrics.accumulate_row(acc[b], row)
+
+Time-only signals (:func:`uwteleop.signals.signal_table`) are computed once per *signal group*: the
+members whose signal parameters (``SIGNAL_KEYS``) agree share one table.  Every member calls the very
+functions :func:`uwteleop.simulate` calls (``sim.step_period``, ``sim.sense_and_control``,
+``metrics.accumulate``) on the same inputs, so a batch gives bit for bit the trajectories and metrics of
+B single runs; ``tests/test_batch.py`` checks it.
+
+Memory: a full trajectory is ~2 MB (10 s at 1 ms); only the members asked for (``log=``) keep one, the
+others write each sample into one scratch row that the metrics accumulator reads.  Members with
+measurement noise need their noise sequence (0.5 MB each), and members of distinct signal groups their
+own table (0.8 MB each): the batch is cut into *slabs* that fit ``max_bytes`` and run one after the
+other.  A member that diverges stops (NaN metrics, the time and the signal of the divergence); the
+others go on.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from . import layout as L
+from . import metrics as M
+from . import signals as S
+from .errors import ConfigError
+from .params import Config
+from .sim import initial_controller_state, measurement_noise, pack, sense_and_control, step_period
+
+__all__ = ["run_batch", "BatchResult", "SIGNAL_KEYS", "signal_group_key"]
+
+# The Config keys signal_table depends on (checked against signals.py by tests/test_batch.py).
+SIGNAL_KEYS = (
+    "operator.f_op_variant", "operator.f_op_amp1", "operator.f_op_amp2", "operator.f_op_amp",
+    "operator.f_op_freq", "slave.m_ad_amp", "slave.m_ad_freq", "slave.mass_rate", "slave.d_amp",
+    "slave.d_freq", "master.dist_amp", "master.dist_freq", "sim.T", "sim.substeps", "sim.t_final",
+)
+
+_RUNNING = -1
+
+
+def n_samples_of(cfg: Config) -> int:
+    """Number of control periods of a run, as :func:`uwteleop.sim.simulate_config` counts them."""
+    return int(round(cfg.sim.t_final / cfg.sim.T))
+
+
+def signal_group_key(cfg: Config) -> tuple:
+    """Members with equal keys share one signal table."""
+    return tuple(cfg.get(k) for k in SIGNAL_KEYS)
+
+
+@njit(parallel=True, cache=True)
+def _batch_kernel(X, C, H, P, sigs, sig_index, n_samples, substeps, noises, noise_index, no_noise,
+                  logs, log_index, scratch, acc, t_transient, code, n_logged, block):
+    """Advance every member from k = 0 to its n_samples; see the module docstring.
+
+    Shapes: X (B, 4), C (B, N_C), H (B, 2), P (B, N_P); sigs (G, rows, N_SIG) and sig_index (B,);
+    noises (Bn, rows, 6), noise_index (B,) (-1: none, use no_noise (0, 6)); logs (Bl, rows, N_LOG),
+    log_index (B,) (-1: not logged, write scratch[b]); acc (B, N_ACC); code (B,) in: -1, out: 0 done or
+    the WATCHED code + 1 of a divergence; n_logged (B,) out.
+    """
+    B = X.shape[0]
+    n_blocks = (B + block - 1) // block
+    for blk in prange(n_blocks):
+        lo = blk * block
+        hi = min(B, lo + block)
+        k_end = 0
+        for b in range(lo, hi):
+            k_end = max(k_end, n_samples[b])
+        for k in range(k_end + 1):
+            for b in range(lo, hi):
+                if code[b] != _RUNNING:
+                    continue
+                noise = noises[noise_index[b]] if noise_index[b] >= 0 else no_noise
+                row = logs[log_index[b], k] if log_index[b] >= 0 else scratch[b]
+                sig = sigs[sig_index[b]]
+                if k < n_samples[b]:
+                    c = step_period(k, X[b], C[b], H[b], P[b], sig, substeps[b], noise, row)
+                else:
+                    c = sense_and_control(k, X[b], C[b], H[b], P[b], sig, substeps[b], noise, row)
+                n_logged[b] = k + 1
+                if c != 0:
+                    code[b] = c
+                    continue
+                M.accumulate_row(acc[b], row, t_transient[b])
+                if k == n_samples[b]:
+                    code[b] = 0
+
+
+@dataclass
+class BatchResult:
+    """Result of :func:`run_batch` for B runs (index b in the order of the configs given).
+
+    Attributes
+    ----------
+    configs : list[Config]
+    names : list[str]
+    metrics : dict[str, ndarray]
+        One float array (B,) per name of ``uwteleop.metrics.SCALAR_METRICS``, plus
+        ``boundary_layer_gain_limit``; NaN where the run diverged.
+    diverged : ndarray of bool, (B,)
+    divergence_t, divergence_value : ndarray (B,)
+        Time [s] of the first bad sample and the bad value (NaN where the run did not diverge), as
+        :class:`uwteleop.errors.SimulationDiverged` reports them.
+    divergence_signal : ndarray of str, (B,)
+        The signal that left the bounds (a name of ``uwteleop.layout.WATCHED``), "" if none.
+    n_logged : ndarray of int, (B,)
+        Samples computed (n_samples + 1 when complete).
+    logs : dict[int, ndarray]
+        Full logs (n_logged, N_LOG) of the members asked for; :meth:`trajectory` makes Trajectories.
+    wall_time : float
+        Wall time of the whole batch [s].
+    """
+
+    configs: list
+    names: list
+    metrics: dict
+    diverged: np.ndarray
+    divergence_t: np.ndarray
+    divergence_value: np.ndarray
+    divergence_signal: np.ndarray
+    n_logged: np.ndarray
+    logs: dict = field(default_factory=dict)
+    wall_time: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.configs)
+
+    def trajectory(self, b: int):
+        """Trajectory of logged member b, as :func:`uwteleop.simulate` makes it (also if it diverged)."""
+        from .trajectory import Trajectory
+
+        if b not in self.logs:
+            raise KeyError(f"member {b} was not logged; logged: {sorted(self.logs)}")
+        traj = Trajectory.from_log(self.logs[b], self.configs[b], name=self.names[b],
+                                   wall_time=self.wall_time / max(len(self), 1))
+        if self.diverged[b]:
+            traj.diverged = dict(t=float(self.divergence_t[b]), signal=str(self.divergence_signal[b]),
+                                 value=float(self.divergence_value[b]))
+            traj.metrics["diverged"] = True
+            traj.metrics["divergence"] = traj.diverged
+        return traj
+
+    def metric_rows(self) -> list[dict]:
+        """Per-run dict of the scalar metrics plus the divergence fields (for tables)."""
+        out = []
+        for b in range(len(self)):
+            d = {k: float(v[b]) for k, v in self.metrics.items()}
+            d.update(diverged=bool(self.diverged[b]), divergence_t=float(self.divergence_t[b]),
+                     divergence_signal=str(self.divergence_signal[b]))
+            out.append(d)
+        return out
+
+
+def _log_set(log, B: int) -> set[int]:
+    if log is None or log is False:
+        return set()
+    if log is True:
+        return set(range(B))
+    try:
+        chosen = {int(i) for i in log}
+    except TypeError:
+        raise ConfigError(f"log = {log!r}: must be True, False or a list of member indices") from None
+    bad = [i for i in chosen if not 0 <= i < B]
+    if bad:
+        raise ConfigError(f"log = {sorted(bad)}: member indices must be in 0 .. {B - 1}")
+    return chosen
+
+
+def _has_noise(cfg: Config) -> bool:
+    s = cfg.sim
+    return not (s.noise_x == 0.0 and s.noise_v == 0.0 and s.noise_f == 0.0)
+
+
+def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = None,
+              names: Sequence[str] | None = None, threads: int | None = None, block: int = 32,
+              max_bytes: float = 256e6) -> BatchResult:
+    """Run B configurations with the time-major compiled engine; metrics of all, logs of some.
+
+    Parameters
+    ----------
+    configs : sequence of Config
+        The runs (any mix of parameters, run lengths, periods).
+    log : bool or iterable of int, optional
+        Keep full trajectories of all members (True) or of the members with these indices.
+    names : sequence of str, optional
+        Scenario names stored with logged trajectories (default "custom").
+    threads : int, optional
+        Numba threads for the batch (default: numba's current setting, i.e. all cores).
+    block : int
+        Members a thread advances together through time.
+    max_bytes : float
+        Memory budget of one slab (signal tables, noise sequences, logs) [bytes].
+
+    Returns
+    -------
+    BatchResult
+    """
+    configs = list(configs)
+    B = len(configs)
+    if B == 0:
+        raise ConfigError("run_batch: no configurations given")
+    for i, cfg in enumerate(configs):
+        if not isinstance(cfg, Config):
+            raise ConfigError(f"run_batch: configs[{i}] is a {type(cfg).__name__}, not a Config")
+    names = list(names) if names is not None else ["custom"] * B
+    logged = _log_set(log, B)
+    t0 = time.perf_counter()
+
+    n_samples = np.array([n_samples_of(c) for c in configs], dtype=np.int64)
+    keys = [signal_group_key(c) for c in configs]
+    noisy = [_has_noise(c) for c in configs]
+    out_acc = M.new_accumulator(B)
+    code = np.full(B, _RUNNING, dtype=np.int64)
+    n_logged = np.zeros(B, dtype=np.int64)
+    X_all = np.array([[c.master.x0, c.master.v0, c.slave.x0, c.slave.v0] for c in configs])
+    last_rows = np.empty((B, L.N_LOG))
+    logs: dict[int, np.ndarray] = {}
+
+    # cut into slabs of consecutive members within the memory budget
+    slabs, start, used, seen = [], 0, 0.0, set()
+    for b in range(B):
+        rows = int(n_samples[b]) + 1
+        own = (rows * 6 * 8 if noisy[b] else 0) + (rows * L.N_LOG * 8 if b in logged else 0)
+        table = (2 * rows * configs[b].sim.substeps + 1) * S.N_SIG * 8
+        cost = own + (0 if keys[b] in seen else table)
+        if b > start and used + cost > max_bytes:
+            slabs.append((start, b))
+            start, used, seen = b, 0.0, set()
+            cost = own + table
+        seen.add(keys[b])
+        used += cost
+    slabs.append((start, B))
+
+    old_threads = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        for lo, hi in slabs:
+            _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, code, n_logged,
+                      last_rows, logs, block)
+    finally:
+        numba.set_num_threads(old_threads)
+
+    K_d = np.array([c.asmc.K_d for c in configs])
+    eps = np.array([c.asmc.eps for c in configs])
+    met = M.finalize(out_acc, K_d, eps)
+    met["boundary_layer_gain_limit"] = np.array([c.boundary_layer_gain_limit() for c in configs])
+    diverged = code != 0
+    for k in M.SCALAR_METRICS:
+        met[k][diverged] = np.nan
+    div_t = np.full(B, np.nan)
+    div_v = np.full(B, np.nan)
+    div_s = np.full(B, "", dtype=object)
+    for b in np.flatnonzero(diverged):
+        cb, nl, T = int(code[b]), int(n_logged[b]), configs[b].sim.T
+        div_s[b] = L.WATCHED[cb - 1]
+        # as sim.simulate_config reports it
+        div_t[b] = (nl if cb <= 4 else nl - 1) * T
+        if cb <= 4:
+            div_v[b] = X_all[b, cb - 1]
+        elif cb == 5:
+            div_v[b] = last_rows[b, L.L_U_M]
+        elif cb == 6:
+            div_v[b] = last_rows[b, L.L_TAU_S]
+    return BatchResult(configs=configs, names=names, metrics=met, diverged=diverged, divergence_t=div_t,
+                       divergence_value=div_v, divergence_signal=div_s.astype(str), n_logged=n_logged,
+                       logs=logs, wall_time=time.perf_counter() - t0)
+
+
+def _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, code, n_logged,
+              last_rows, logs, block) -> None:
+    Bs = hi - lo
+    rows = int(n_samples[lo:hi].max()) + 1
+    # signal groups: one table per distinct key, padded to the longest member
+    group_of: dict[tuple, int] = {}
+    reps: list[int] = []
+    sig_index = np.empty(Bs, dtype=np.int64)
+    for i, b in enumerate(range(lo, hi)):
+        g = group_of.setdefault(keys[b], len(reps))
+        if g == len(reps):
+            reps.append(b)
+        sig_index[i] = g
+    sig_rows = max(2 * int(n_samples[b]) * configs[b].sim.substeps + 1 for b in reps)
+    sigs = np.zeros((len(reps), sig_rows, S.N_SIG))
+    for g, b in enumerate(reps):
+        tab = S.signal_table(configs[b], int(n_samples[b]))
+        sigs[g, :tab.shape[0]] = tab
+    # noise sequences (the same draws as sim.measurement_noise for a single run)
+    noise_members = [b for b in range(lo, hi) if noisy[b]]
+    noises = np.zeros((len(noise_members), rows, 6))
+    noise_index = np.full(Bs, -1, dtype=np.int64)
+    for j, b in enumerate(noise_members):
+        nz = measurement_noise(configs[b], int(n_samples[b]))
+        noises[j, :nz.shape[0]] = nz
+        noise_index[b - lo] = j
+    log_members = [b for b in range(lo, hi) if b in logged]
+    logs_arr = np.empty((len(log_members), rows, L.N_LOG))
+    log_index = np.full(Bs, -1, dtype=np.int64)
+    for j, b in enumerate(log_members):
+        log_index[b - lo] = j
+
+    X = X_all[lo:hi]                        # a view: the final states land in X_all
+    C = np.array([initial_controller_state(configs[b]) for b in range(lo, hi)])
+    H = np.zeros((Bs, 2))
+    P = np.array([pack(configs[b]) for b in range(lo, hi)])
+    scratch = np.empty((Bs, L.N_LOG))
+    acc = out_acc[lo:hi]
+    t_tr = np.array([configs[b].sim.t_transient for b in range(lo, hi)])
+    sub = np.array([configs[b].sim.substeps for b in range(lo, hi)], dtype=np.int64)
+    code_s = code[lo:hi]
+    nl_s = n_logged[lo:hi]
+    _batch_kernel(X, C, H, P, sigs, sig_index, n_samples[lo:hi], sub, noises, noise_index,
+                  np.zeros((0, 6)), logs_arr, log_index, scratch, acc, t_tr, code_s, nl_s, int(block))
+    for i, b in enumerate(range(lo, hi)):
+        j = log_index[i]
+        if j >= 0:
+            logs[b] = logs_arr[j, :nl_s[i]].copy()
+            last_rows[b] = logs_arr[j, nl_s[i] - 1]
+        else:
+            last_rows[b] = scratch[i]
