@@ -1,11 +1,38 @@
-"""Frequency-domain analysis of the teleoperator with python-control objects (Sec. 4-5 of the paper).
+"""Frequency-domain analysis of the teleoperator with python-control objects (Secs. 4-5 of the paper).
 
-- :func:`dob_transfer_functions`: Q(s) and G_fq, G_vq, G_hq of the master's disturbance observer
-  (eqs. 29-32).
+- DOB (eqs. 29-32): :func:`dob_transfer_functions`, :func:`q_filter`, :func:`master_impedance`.
+- Lawrence's 4-channel architecture (Fig. 3): :class:`Architecture` and the presets
+  :func:`position_position`, :func:`position_force`, :func:`force_position`, :func:`four_channel`;
+  the paper's scheme (eqs. 36-41) :func:`paper_architecture`; by name for a Config :func:`architecture`.
+- Two-port: :func:`hybrid_matrix`, :func:`transmitted_impedance`, :func:`transparency_error`,
+  :func:`z_width`; eqs. (42)-(43) :func:`asmc_converged`.
+- Stability: :func:`llewellyn` (absolute stability), :func:`closed_loop` (poles with a given hand and
+  object, ``.statespace()`` as a ``control.StateSpace``).
+- Figures: :mod:`uwteleop.linear.plots`; command line: :mod:`uwteleop.linear.cli`.
+
+    >>> import uwteleop, uwteleop.linear as lin
+    >>> cfg = uwteleop.get_scenario("contact").config()
+    >>> arch = lin.architecture("paper", cfg)
+    >>> lin.llewellyn(arch).absolutely_stable
+    >>> lin.closed_loop(arch, lin.operator_impedance(cfg), lin.environment_impedance(cfg)).poles
 """
 
 from __future__ import annotations
 
-from .dob import dob_transfer_functions, q_filter
+from .dob import dob_transfer_functions, master_impedance, q_filter
+from .paper import (ARCHITECTURES, architecture, asmc_converged, c_hat, environment_impedance,
+                    estimates, operator_impedance, paper_architecture, slave_impedance)
+from .twoport import (Architecture, ClosedLoop, HybridMatrix, Llewellyn, ZWidth, as_tf, closed_loop,
+                      force_position, four_channel, frequency_grid, hybrid_expressions, hybrid_matrix,
+                      impedance, llewellyn, position_force, position_position, transmitted_impedance,
+                      transmitted_impedance_expr, transparency_error, z_width)
 
-__all__ = ["dob_transfer_functions", "q_filter"]
+__all__ = [
+    "dob_transfer_functions", "master_impedance", "q_filter",
+    "ARCHITECTURES", "architecture", "asmc_converged", "c_hat", "environment_impedance", "estimates",
+    "operator_impedance", "paper_architecture", "slave_impedance",
+    "Architecture", "ClosedLoop", "HybridMatrix", "Llewellyn", "ZWidth", "as_tf", "closed_loop",
+    "force_position", "four_channel", "frequency_grid", "hybrid_expressions", "hybrid_matrix",
+    "impedance", "llewellyn", "position_force", "position_position", "transmitted_impedance",
+    "transmitted_impedance_expr", "transparency_error", "z_width",
+]

@@ -22,7 +22,7 @@ import control as ct
 
 from ..params import Config
 
-__all__ = ["q_filter", "dob_transfer_functions", "s"]
+__all__ = ["q_filter", "dob_transfer_functions", "master_impedance", "s"]
 
 s = ct.tf("s")
 
@@ -86,3 +86,27 @@ def dob_transfer_functions(cfg: Config) -> dict:
     G_fq = _clean(G_fq)
     G_hq = G_vq                                                                      # eq. (31) = eq. (30)
     return {"Q": _clean(Q), "G_fq": G_fq, "G_vq": G_vq, "G_hq": G_hq}
+
+
+def master_impedance(cfg: Config, dob: bool | None = None) -> ct.TransferFunction:
+    """The master as the rest of the loop sees it, in velocity form (force per velocity) [N s/m].
+
+    From q_m = M (u_m + f_h + tau_f), u_m = tau_m - d_hat, d_hat = Q (Z_m^q q_m - u_m - f_h) (MODEL.md):
+
+        ((1 - Q) / M + Q Z_m^q) q_m = tau_m + f_h + (1 - Q) tau_f
+
+    so Z_m(s) = ((1 - Q) / M + Q Z_m^q) / s with the DOB and (1/M) / s without; this is the same
+    algebra as eqs. (29)-(31) (G_vq = 1 / (Z_h + s Z_m)).  The true master 1/M = m_m s^2 + (b_m + F_v) s
+    keeps the viscous part of the friction; Coulomb and Stribeck friction are not linear and are left
+    out.  ``dob`` overrides ``cfg.dob.enabled``.
+    """
+    ma, d = cfg.master, cfg.dob
+    use_dob = d.enabled if dob is None else dob
+    Z_true = ma.m_m * s + (ma.b_m + ma.F_v)             # 1/M divided by s
+    if not use_dob:
+        return _clean(Z_true)
+    Q = q_filter(d.tau_c)
+    Z_nom = d.m_n * s + d.b_n                           # Z_m^q / s
+    if d.m_n == ma.m_m and d.b_n == ma.b_m + ma.F_v:
+        return _clean(Z_nom)
+    return _clean((1 - Q) * Z_true + Q * Z_nom)

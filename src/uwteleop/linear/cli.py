@@ -1,0 +1,263 @@
+"""``uwteleop analyze [dob|transparency|stability]``: the frequency-domain analysis from the command line.
+
+Writes figures (PNG), numbers (JSON) and frequency responses (CSV) into ``--out DIR``; refuses a
+non-empty DIR unless ``--force``; every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..params import Config, parse_assignment
+from ..scenarios import get_scenario
+from ..trajectory import atomic_write_bytes, atomic_write_text
+
+__all__ = ["add_subcommand", "run_analyze", "prepare_out_dir", "load_config"]
+
+TOPICS = ("dob", "transparency", "stability")
+
+
+def add_subcommand(subparsers) -> argparse.ArgumentParser:
+    """Add ``analyze`` to an argparse subparsers object; the handler is ``args.func(args) -> int``."""
+    from .paper import ARCHITECTURES
+
+    p = subparsers.add_parser(
+        "analyze",
+        help="frequency-domain analysis: DOB, transparency (hybrid matrix, Z_t, Z-width), stability",
+        description="Frequency-domain analysis of the linearised teleoperator (paper Secs. 4-5): the DOB's "
+                    "transfer functions (eqs. 29-32), the 4-channel two-port (hybrid matrix, Z_t, "
+                    "transparency error, Z-width, eqs. 36-43) and stability (Llewellyn, closed-loop poles).",
+    )
+    p.add_argument("topic", nargs="?", default="all", choices=(*TOPICS, "all"),
+                   help="what to analyse (default: all three)")
+    p.add_argument("--architecture", nargs="+", default=["paper"], metavar="NAME",
+                   help=f"one or more of {', '.join(ARCHITECTURES)} (default: paper)")
+    p.add_argument("--scenario", default=None,
+                   help="scenario whose set-up to analyse (default: contact, unless --config is given)")
+    p.add_argument("--config", default=None, metavar="FILE", help="TOML configuration file")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                   help="override a configuration key, e.g. --set asmc.K_d=50 (repeatable)")
+    p.add_argument("--w-min", type=float, default=0.1, help="lowest frequency [rad/s] (default 0.1)")
+    p.add_argument("--w-max", type=float, default=1e4, help="highest frequency [rad/s] (default 1e4)")
+    p.add_argument("--points", type=int, default=400, help="frequency points (default 400)")
+    p.add_argument("--out", default="analysis", metavar="DIR", help="output folder (default ./analysis)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    p.set_defaults(func=run_analyze)
+    return p
+
+
+def load_config(config: str | None, scenario: str | None, sets) -> Config:
+    """Scenario overrides (if any) on the file's (or default) configuration, then the ``--set`` keys."""
+    base = Config.from_toml(config) if config else Config()
+    if scenario is None and config is None:
+        scenario = "contact"
+    cfg = get_scenario(scenario).config(base) if scenario else base
+    if sets:
+        cfg = cfg.with_overrides(dict(parse_assignment(a) for a in sets))
+    return cfg
+
+
+def prepare_out_dir(out: str | Path, force: bool) -> Path:
+    """Create ``out``; refuse an existing non-empty folder unless ``force``."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ConfigError(f"--out {str(out)!r}: folder exists and is not empty; use --force to write into it")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _grid(args) -> np.ndarray:
+    from .twoport import frequency_grid
+
+    for name, v in (("--w-min", args.w_min), ("--w-max", args.w_max)):
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name} = {v!r}: frequencies must be finite and > 0 [rad/s]")
+    if not args.w_max > args.w_min:
+        raise ConfigError(f"--w-max = {args.w_max!r}: must be > --w-min = {args.w_min!r}")
+    if args.points < 2:
+        raise ConfigError(f"--points = {args.points!r}: must be >= 2")
+    return frequency_grid(np.logspace(math.log10(args.w_min), math.log10(args.w_max), args.points))
+
+
+def tf_dict(G) -> dict:
+    """A SISO TransferFunction as JSON-ready {"num": [...], "den": [...]} (descending powers of s)."""
+    return {"num": [float(c) for c in np.atleast_1d(G.num[0][0])],
+            "den": [float(c) for c in np.atleast_1d(G.den[0][0])]}
+
+
+def _csv(columns: dict) -> str:
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    names = list(columns)
+    wr.writerow(names)
+    for row in zip(*columns.values()):
+        wr.writerow([f"{v:.10g}" for v in row])
+    return buf.getvalue()
+
+
+def _json(obj) -> str:
+    """JSON text; non-finite floats become the strings "inf", "-inf", "nan" (JSON has none)."""
+
+    def fix(o):
+        if isinstance(o, np.ndarray):
+            return fix(o.tolist())
+        if isinstance(o, (np.floating, np.integer, np.bool_)):
+            o = o.item()
+        if isinstance(o, complex):
+            return [fix(o.real), fix(o.imag)]
+        if isinstance(o, float) and not math.isfinite(o):
+            return str(o)
+        if isinstance(o, dict):
+            return {str(k): fix(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [fix(v) for v in o]
+        return o
+
+    return json.dumps(fix(obj), indent=2, allow_nan=False) + "\n"
+
+
+def _save_fig(out: Path, name: str, fig_axes) -> str:
+    from .plots import figure_bytes
+
+    atomic_write_bytes(out / name, figure_bytes(fig_axes[0]))
+    return name
+
+
+# --------------------------------------------------------------------------------------------------
+def analyze_dob(cfg: Config, w: np.ndarray, out: Path) -> dict:
+    from .dob import dob_transfer_functions, master_impedance
+    from .plots import bode_plot
+
+    tfs = dob_transfer_functions(cfg)
+    _save_fig(out, "dob_bode.png", bode_plot(tfs, w, title="DOB: Q (eq. 32), G_fq, G_vq = G_hq (eqs. 29-31)"))
+    cols = {"w_rad_s": w}
+    for k, G in tfs.items():
+        r = np.asarray(G(1j * w), complex)
+        cols[f"{k}_mag"] = np.abs(r)
+        cols[f"{k}_phase_deg"] = np.degrees(np.angle(r))
+    atomic_write_text(out / "dob.csv", _csv(cols))
+    Q = tfs["Q"]
+    mag = np.abs(np.asarray(Q(1j * w), complex))
+    below = np.flatnonzero(mag < 1 / math.sqrt(2))
+    res = {
+        "transfer_functions": {k: tf_dict(G) for k, G in tfs.items()},
+        "dc_gain": {k: float(np.real(G(0))) for k, G in tfs.items()},
+        "Q_bandwidth_rad_s": float(w[below[0]]) if below.size else None,
+        "master_impedance_with_dob": tf_dict(master_impedance(cfg, True)),
+        "tau_c": cfg.dob.tau_c,
+    }
+    atomic_write_text(out / "dob.json", _json(res))
+    return res
+
+
+def analyze_transparency(cfg: Config, names, w: np.ndarray, out: Path) -> dict:
+    from .paper import architecture, asmc_converged, environment_impedance
+    from .plots import hybrid_plot, transmitted_impedance_plot, z_width_plot
+    from .twoport import hybrid_matrix, impedance, transparency_error, z_width
+
+    archs = [architecture(n, cfg) for n in names]
+    Z_e = environment_impedance(cfg)
+    envs = {"scenario Z_e": Z_e, "stiff 1e5 N/m": impedance(0.0, 100.0, 1e5),
+            "soft 100 N/m": impedance(0.0, 5.0, 100.0)}
+    res = {"environment": tf_dict(Z_e), "architectures": {}}
+    cols = {"w_rad_s": w}
+    for a in archs:
+        H = hybrid_matrix(a)
+        te = transparency_error(a, Z_e if _nonzero(Z_e) else envs["soft 100 N/m"], w)
+        zw = z_width(a, w)
+        _save_fig(out, f"hybrid_{a.name}.png", hybrid_plot(a, w))
+        _save_fig(out, f"z_t_{a.name}.png", transmitted_impedance_plot(a, envs, w))
+        cols[f"{a.name}_Zt_mag"] = np.abs(te["Z_t"])
+        cols[f"{a.name}_rel_error"] = te["rel_error"]
+        cols[f"{a.name}_Zt_min_mag"] = np.abs(zw.Z_t_min)
+        cols[f"{a.name}_Zt_max_mag"] = np.abs(zw.Z_t_max)
+        res["architectures"][a.name] = {
+            "hybrid": {k: tf_dict(getattr(H, k)) for k in ("h11", "h12", "h21", "h22")},
+            "channels": {k: tf_dict(v) for k, v in a.channels().items()},
+            "max_rel_transparency_error": te["max_rel_error"],
+            "rms_rel_transparency_error": te["rms_rel_error"],
+            "max_rel_transparency_error_w_le_10_rad_s": te["max_rel_error_band"],
+            "z_width": zw.width,
+        }
+    _save_fig(out, "z_width.png", z_width_plot(archs, w))
+    eq = asmc_converged(cfg)
+    res["eq42_Z_m_minus_Zhat_m"] = tf_dict(eq["Z_m_minus_Zhat_m"])
+    res["eq43_v_s_over_v_m"] = tf_dict(eq["G_sm"])
+    atomic_write_text(out / "transparency.csv", _csv(cols))
+    atomic_write_text(out / "transparency.json", _json(res))
+    return res
+
+
+def _nonzero(G) -> bool:
+    return bool(np.any(np.atleast_1d(G.num[0][0]) != 0))
+
+
+def analyze_stability(cfg: Config, names, w: np.ndarray, out: Path) -> dict:
+    from .paper import architecture, environment_impedance, operator_impedance
+    from .plots import llewellyn_plot
+    from .twoport import closed_loop, llewellyn
+
+    res = {}
+    cols = {"w_rad_s": w}
+    for n in names:
+        a = architecture(n, cfg)
+        L = llewellyn(a, w)
+        cl = closed_loop(a, operator_impedance(cfg), environment_impedance(cfg))
+        _save_fig(out, f"llewellyn_{a.name}.png", llewellyn_plot(a, w))
+        cols[f"{a.name}_eta"] = L.eta
+        ss = cl.statespace()
+        res[a.name] = {
+            "absolutely_stable": L.absolutely_stable, "margin": L.margin,
+            "pole_condition": L.pole_condition, "pole_message": L.pole_message,
+            "fails_from_rad_s": float(L.fails_at.min()) if L.fails_at.size else None,
+            "fails_to_rad_s": float(L.fails_at.max()) if L.fails_at.size else None,
+            "n_failing_points": int(L.fails_at.size),
+            "closed_loop_stable": cl.stable,
+            "closed_loop_poles": [[p.real, p.imag] for p in cl.poles],
+            "statespace": {"A": ss.A, "B": ss.B, "C": ss.C, "D": ss.D,
+                           "inputs": list(cl.INPUTS), "outputs": list(cl.OUTPUTS)},
+        }
+    atomic_write_text(out / "stability.csv", _csv(cols))
+    atomic_write_text(out / "stability.json", _json(res))
+    return res
+
+
+def run_analyze(args) -> int:
+    from .paper import ARCHITECTURES
+
+    for n in args.architecture:
+        if n not in ARCHITECTURES:
+            raise ConfigError(f"--architecture {n!r}: unknown; allowed: {', '.join(ARCHITECTURES)}")
+    cfg = load_config(args.config, args.scenario, args.sets)
+    w = _grid(args)
+    out = prepare_out_dir(args.out, args.force)
+    topics = TOPICS if args.topic == "all" else (args.topic,)
+    atomic_write_text(out / "config.toml", cfg.to_toml())
+    lines = []
+    if "dob" in topics:
+        r = analyze_dob(cfg, w, out)
+        lines.append(f"dob: Q bandwidth {r['Q_bandwidth_rad_s']} rad/s, G_hq(0) = {r['dc_gain']['G_hq']:.6g} m/N")
+    if "transparency" in topics:
+        r = analyze_transparency(cfg, args.architecture, w, out)
+        for n, a in r["architectures"].items():
+            lines.append(f"transparency {n}: max |Z_t - Z_e|/|Z_e| = {a['max_rel_transparency_error']:.4g} "
+                         f"({a['max_rel_transparency_error_w_le_10_rad_s']:.4g} for w <= 10 rad/s), "
+                         f"Z-width = {a['z_width']:.4g}")
+    if "stability" in topics:
+        r = analyze_stability(cfg, args.architecture, w, out)
+        for n, a in r.items():
+            lines.append(f"stability {n}: absolutely stable {a['absolutely_stable']} (margin {a['margin']:.3g}), "
+                         f"closed loop with this operator/environment stable {a['closed_loop_stable']}")
+    lines.append(f"wrote {out}")
+    print("\n".join(lines))
+    return 0
