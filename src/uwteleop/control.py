@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import jit
 
 from . import layout as L
 
@@ -94,7 +94,7 @@ def dob_discrete(tau_c: float, m_n: float, b_n: float, T: float, method: str = "
 # --------------------------------------------------------------------------------------------------
 # Master: DOB + force reflection (compiled, every period)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def master_control(x_m, v_m, f_h, f_s, c, p):
     """Master actuator command at one sample; updates the DOB state in ``c``.
 
@@ -127,7 +127,7 @@ def master_control(x_m, v_m, f_h, f_s, c, p):
 # --------------------------------------------------------------------------------------------------
 # Slave: adaptive sliding mode control (compiled, every period)
 # --------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@jit
 def sat(z):
     """Saturation, sat(z) = clip(z, -1, 1): the boundary layer that replaces sign(phi) (ours, MODEL.md)."""
     if z > 1.0:
@@ -137,13 +137,13 @@ def sat(z):
     return z
 
 
-@njit(cache=True)
+@jit
 def sliding_variable(e, e_dot, lam):
     """phi = e_dot + Lambda e   (eq. 16)."""
     return e_dot + lam * e
 
 
-@njit(cache=True)
+@jit
 def slave_control(x_m, v_m, a_m, x_s, v_s, c, p):
     """Slave actuator torque at one sample; updates alpha_hat, eta_hat and the filters in ``c``.
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from ._jit import jit
 
 from . import layout as L
 from . import signals as S
 
 
-@njit(cache=True)
+@jit
 def master_friction(v, p):
     """f_fric(v) = (F_c + (F_s - F_c) exp(-(v/v_st)^2)) tanh(v/v_eps) + F_v v   [N]  (ours, MODEL.md).
 
@@ -33,7 +33,7 @@ def master_friction(v, p):
     return level * math.tanh(v / p[L.P_V_EPS]) + p[L.P_F_V] * v
 
 
-@njit(cache=True)
+@jit
 def master_body(x_m, v_m, u_m, f_op, tau_dist, p):
     """Operator hand + master device as one rigid body (MODEL.md, Sec. 6):
 
@@ -48,7 +48,7 @@ def master_body(x_m, v_m, u_m, f_op, tau_dist, p):
     return a_m, f_h
 
 
-@njit(cache=True)
+@jit
 def slave_body(x_s, v_s, tau_s, m_ad, m_ad_dot, d, p):
     """Slave (eq. 1, 1-DOF form, Sec. 6) against the environment (eq. 2, 1-DOF, unilateral):
 
@@ -78,7 +78,7 @@ def slave_body(x_s, v_s, tau_s, m_ad, m_ad_dot, d, p):
     return a_s, f_s
 
 
-@njit(cache=True)
+@jit
 def plant_derivative(x_m, v_m, x_s, v_s, u_m, tau_s, sig, j, p):
     """d/dt of the plant state (x_m, v_m, x_s, v_s) with held inputs u_m, tau_s at signal row j."""
     a_m, _ = master_body(x_m, v_m, u_m, sig[j, S.SIG_F_OP], sig[j, S.SIG_TAU_DIST], p)
@@ -87,7 +87,7 @@ def plant_derivative(x_m, v_m, x_s, v_s, u_m, tau_s, sig, j, p):
     return v_m, a_m, v_s, a_s
 
 
-@njit(cache=True)
+@jit
 def rk4_period(x_m, v_m, x_s, v_s, u_m, tau_s, sig, j0, substeps, p):
     """Integrate the plant over one control period with classical RK4 in ``substeps`` steps of h.
 

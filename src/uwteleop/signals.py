@@ -7,9 +7,11 @@ plant (half-substeps, ``t_j = j h / 2``), so the compiled loop never calls ``sin
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-from .params import Config
+from .params import Config, MasterParams, SlaveParams
 
 __all__ = ["f_op_star", "m_ad", "m_ad_dot", "disturbance", "master_disturbance", "signal_table",
            "SIG_F_OP", "SIG_M_AD", "SIG_M_AD_DOT", "SIG_D", "SIG_TAU_DIST", "N_SIG"]
@@ -63,15 +65,26 @@ def master_disturbance(t, ma) -> np.ndarray:
 def signal_table(cfg: Config, n_samples: int) -> np.ndarray:
     """All time-only signals on the half-substep grid, shape ``(2 * n_samples * substeps + 1, N_SIG)``.
 
-    Row j is time ``t_j = j h / 2`` with ``h = T / substeps``; column order SIG_*.
+    Row j is time ``t_j = j h / 2`` with ``h = T / substeps``; column order SIG_*.  Runs that share
+    the signal parameters share one table (a small cache; the table is read-only), so a sweep over
+    gains or plant parameters computes the signals once.
     """
-    sub = cfg.sim.substeps
+    op, sl, ma = cfg.operator, cfg.slave, cfg.master
+    return _table(op, sl.m_ad_amp, sl.m_ad_freq, sl.d_amp, sl.d_freq, sl.mass_rate,
+                  ma.dist_amp, ma.dist_freq, cfg.sim.T, cfg.sim.substeps, n_samples)
+
+
+@functools.lru_cache(maxsize=16)
+def _table(op, m_ad_amp, m_ad_freq, d_amp, d_freq, mass_rate, dist_amp, dist_freq, T, sub, n_samples):
+    sl = SlaveParams(m_ad_amp=m_ad_amp, m_ad_freq=m_ad_freq, d_amp=d_amp, d_freq=d_freq)
+    ma = MasterParams(dist_amp=dist_amp, dist_freq=dist_freq)
     n_half = 2 * n_samples * sub + 1
-    t = np.arange(n_half) * (cfg.sim.T / (2.0 * sub))
+    t = np.arange(n_half) * (T / (2.0 * sub))
     tab = np.empty((n_half, N_SIG))
-    tab[:, SIG_F_OP] = f_op_star(t, cfg.operator)
-    tab[:, SIG_M_AD] = m_ad(t, cfg.slave)
-    tab[:, SIG_M_AD_DOT] = m_ad_dot(t, cfg.slave) if cfg.slave.mass_rate else 0.0
-    tab[:, SIG_D] = disturbance(t, cfg.slave)
-    tab[:, SIG_TAU_DIST] = master_disturbance(t, cfg.master)
+    tab[:, SIG_F_OP] = f_op_star(t, op)
+    tab[:, SIG_M_AD] = m_ad(t, sl)
+    tab[:, SIG_M_AD_DOT] = m_ad_dot(t, sl) if mass_rate else 0.0
+    tab[:, SIG_D] = disturbance(t, sl)
+    tab[:, SIG_TAU_DIST] = master_disturbance(t, ma)
+    tab.flags.writeable = False
     return tab

@@ -17,7 +17,7 @@ import time
 import warnings
 
 import numpy as np
-from numba import njit
+from ._jit import jit, jit_inline
 
 from . import layout as L
 from . import signals as S
@@ -78,7 +78,7 @@ def initial_controller_state(cfg: Config) -> np.ndarray:
     return c
 
 
-@njit(cache=True)
+@jit_inline
 def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
     """Sample k: sense at t_k, run the master and slave controllers, log the sample.
 
@@ -126,7 +126,7 @@ def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
     return 0
 
 
-@njit(cache=True)
+@jit_inline
 def step_period(k, x, c, held, p, sig, substeps, noise, row):
     """One control period k of the loop: sense -> control -> hold -> integrate over [t_k, t_k + T].
 
@@ -145,7 +145,7 @@ def step_period(k, x, c, held, p, sig, substeps, noise, row):
     return 0
 
 
-@njit(cache=True)
+@jit
 def run_kernel(x, c, p, sig, n_samples, substeps, noise, log):
     """Run samples 0 .. n_samples - 1 (integrating after each), then sense and control sample n_samples.
 
