@@ -1,0 +1,40 @@
+# Hydrodynamics and task of the Reach-Alpha-like light 3-DOF arm (arm.urdf).
+# Geometry: cylinders of radius 0.02 m and ~0.15 m links, as in RKinDLab/Reach_alpha_Blue_heavy_Sim,
+# description/alpha/urdf/alpha_5.urdf.xacro.  Transverse added mass rho pi r^2 L = 0.19 kg per 0.15 m
+# link, comparable to the link masses (0.43 and 0.2 kg): the case where a lagged added-mass force
+# would make a simulator unstable (MODEL.md).  Cylinder formulas: UUV Simulator's HydrodynamicModel.cc
+# (Schjolberg 1994) with its two bugs corrected (MODEL.md).  Ours: drag coefficients, linear drag, posture.
+medium: water
+fluid_density: 1025.0
+task:
+  frame: tool
+  axes: [x, y, z]
+  q0: [0.0, -0.3, 1.2]
+links:
+  link1:
+    type: cylinder
+    radius: 0.02
+    length: 0.08
+    axis: z
+    center_of_buoyancy: [0.0, 0.0, 0.04]
+    drag_coefficient: 1.0
+    axial_drag_coefficient: 0.8
+    linear_drag: [0.05, 0.05, 0.05, 0.001, 0.001, 0.001]
+  link2:
+    type: cylinder
+    radius: 0.02
+    length: 0.15
+    axis: x
+    center_of_buoyancy: [0.075, 0.0, 0.0]
+    drag_coefficient: 1.2
+    axial_drag_coefficient: 0.2
+    linear_drag: [0.05, 0.05, 0.05, 0.001, 0.001, 0.001]
+  link3:
+    type: cylinder
+    radius: 0.02
+    length: 0.15
+    axis: x
+    center_of_buoyancy: [0.075, 0.0, 0.0]
+    drag_coefficient: 1.2
+    axial_drag_coefficient: 0.2
+    linear_drag: [0.05, 0.05, 0.05, 0.001, 0.001, 0.001]

@@ -1,0 +1,66 @@
+<?xml version="1.0"?>
+<!--
+Oberon7-like 3-DOF arm (azimuth, shoulder pitch, elbow pitch): heavy and negatively buoyant.
+Source of the numbers: uuvsimulator/uuv_manipulators, oberon7/oberon7_description/urdf/ (serial_arm.xacro
+and its parameter files): 54 kg and 0.015564 m^3 for the whole 7-DOF arm, shoulder-elbow 0.556 m,
+joint damping 50-300 N m s/rad and friction 150-1000 N m (we take the lower ends: 50 and 150).
+Ours: the split of the mass over three links (12 + 14 + 13 kg, wrist and jaw lumped into the forearm),
+the 0.5 m forearm, solid-cylinder inertias of the hydro.yaml cylinders.  Not the real link values.
+-->
+<robot name="oberon3">
+  <link name="base_link"/>
+  <joint name="azimuth" type="revolute">
+    <parent link="base_link"/>
+    <child link="link1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.14" upper="3.14" effort="10000" velocity="10"/>
+    <dynamics damping="50" friction="150"/>
+  </joint>
+    <!-- turret: 12 kg, cylinder r 0.08, L 0.2 about z -->
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <mass value="12"/>
+      <inertia ixx="0.0592" ixy="0" ixz="0" iyy="0.0592" iyz="0" izz="0.0384"/>
+    </inertial>
+  </link>
+  <joint name="shoulder" type="revolute">
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="0 0 0.2" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-3.14" upper="3.14" effort="10000" velocity="10"/>
+    <dynamics damping="50" friction="150"/>
+  </joint>
+    <!-- upper arm: 14 kg, shoulder-elbow 0.556 m -->
+  <link name="link2">
+    <inertial>
+      <origin xyz="0.278 0 0" rpy="0 0 0"/>
+      <mass value="14"/>
+      <inertia ixx="0.026047" ixy="0" ixz="0" iyy="0.373682" iyz="0" izz="0.373682"/>
+    </inertial>
+  </link>
+  <joint name="elbow" type="revolute">
+    <parent link="link2"/>
+    <child link="link3"/>
+    <origin xyz="0.556 0 0" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-3.14" upper="3.14" effort="10000" velocity="10"/>
+    <dynamics damping="50" friction="150"/>
+  </joint>
+    <!-- forearm + wrist + jaw lumped: 13 kg, 0.5 m -->
+  <link name="link3">
+    <inertial>
+      <origin xyz="0.25 0 0" rpy="0 0 0"/>
+      <mass value="13"/>
+      <inertia ixx="0.020384" ixy="0" ixz="0" iyy="0.281025" iyz="0" izz="0.281025"/>
+    </inertial>
+  </link>
+  <joint name="tool_joint" type="fixed">
+    <parent link="link3"/>
+    <child link="tool"/>
+    <origin xyz="0.5 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="tool"/>
+</robot>

@@ -1,0 +1,31 @@
+# Hydrodynamics and task of the 2-DOF planar arm (arm.urdf: Slotine & Li's two-link arm).
+# Cylinder hydrodynamics as in uuvsimulator/uuv_simulator uuv_gazebo_plugins HydrodynamicModel.cc
+# (Schjolberg 1994), with its two known bugs corrected (MODEL.md): transverse added mass
+# rho pi r^2 L, axial ~ 0, rotational rho pi r^2 L^3 / 12; side drag area 2 r L.
+# Ours: the radii (thin rods, so that the added mass, 0.72 and 1.29 kg, is comparable to the link
+# masses of 1 and 2 kg), the drag coefficients, the linear drag, the initial posture.
+medium: water
+fluid_density: 1025.0          # kg/m^3, sea water
+task:
+  frame: tool                  # the tool point of arm.urdf
+  axes: [x, z]                 # 2-D task in the vertical plane
+  q0: [0.4, -1.4]              # rad, elbow bent: far from the straight-arm singularity
+links:
+  link1:
+    type: cylinder
+    radius: 0.015              # m
+    length: 1.0                # m
+    axis: x                    # cylinder axis in the link frame
+    center_of_buoyancy: [0.5, 0.0, 0.0]
+    drag_coefficient: 1.2      # transverse C_d of a circular cylinder at Re ~ 1e4-1e5
+    axial_drag_coefficient: 0.2
+    linear_drag: [0.5, 0.5, 0.5, 0.05, 0.05, 0.05]
+  link2:
+    type: cylinder
+    radius: 0.02
+    length: 1.0
+    axis: x
+    center_of_buoyancy: [0.5, 0.0, 0.0]
+    drag_coefficient: 1.2
+    axial_drag_coefficient: 0.2
+    linear_drag: [0.5, 0.5, 0.5, 0.05, 0.05, 0.05]
