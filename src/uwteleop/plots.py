@@ -26,7 +26,7 @@ def _positions(ax, traj):
     if traj.params["environment"]["enabled"]:
         ax.axhline(traj.params["environment"]["x_wall"], color="0.5", lw=0.8, ls=":", label="wall")
     ax.set_ylabel("position [m]")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3)
 
 
@@ -35,7 +35,7 @@ def _forces(ax, traj):
     ax.plot(traj.t, traj["f_s"], "--", label="$f_s$ (slave on object)", lw=1.2)
     ax.set_ylabel("force [N]")
     ax.set_xlabel("time [s]")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3)
 
 
@@ -57,34 +57,34 @@ def details_figure(traj):
     ax = axes[0, 0]
     ax.plot(t, traj["x_m"] - traj["x_s"], lw=1.0, label="$x_m - x_s$")
     ax.set_ylabel("position error [m]")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax = axes[0, 1]
     ax.plot(t, traj["f_h"] - traj["f_s"], lw=1.0, label="$f_h - f_s$")
     ax.set_ylabel("force error [N]")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax = axes[1, 0]
     for i, lab in enumerate(("$\\hat m$ [kg]", "$\\hat b$ [N s/m]")):
         ax.plot(t, traj[f"alpha_hat_{i}"], lw=1.0, label=lab)
     ax.plot(t, traj["m_ad"] + traj.params["slave"]["m_s"], ":", lw=0.8, label="$m_s + m_{ad}(t)$")
     ax.set_ylabel("estimates")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax = axes[1, 1]
     ax.plot(t, traj["alpha_hat_2"], lw=1.0, label="$\\hat k_e$ [N/m]")
     ax.set_ylabel("stiffness estimate")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax = axes[2, 0]
     for i in range(3):
         ax.plot(t, traj[f"eta_hat_{i}"], lw=1.0, label=f"$\\hat\\eta_{i + 1}$")
     ax.set_ylabel("switching gains")
     ax.set_xlabel("time [s]")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     ax = axes[2, 1]
     ax.plot(t, traj["tau_s"], lw=1.0, label="$\\tau_s$ (slave)")
     ax.plot(t, traj["u_m"], lw=1.0, label="$u_m$ (master)")
     ax.plot(t, traj["d_hat"], lw=1.0, label="$\\hat d$ (DOB)")
     ax.set_ylabel("effort [N]")
     ax.set_xlabel("time [s]")
-    ax.legend(fontsize=8)
+    ax.legend(loc="upper left", fontsize=8)
     for a in axes.flat:
         a.grid(alpha=0.3)
     fig.suptitle(f"uwteleop: {traj.settings.get('scenario', '')}: error, estimates, effort")
