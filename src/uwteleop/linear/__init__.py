@@ -19,20 +19,30 @@
 
 from __future__ import annotations
 
-from .dob import dob_transfer_functions, master_impedance, q_filter
-from .paper import (ARCHITECTURES, architecture, asmc_converged, c_hat, environment_impedance,
-                    estimates, operator_impedance, paper_architecture, slave_impedance)
-from .twoport import (Architecture, ClosedLoop, HybridMatrix, Llewellyn, ZWidth, as_tf, closed_loop,
-                      force_position, four_channel, frequency_grid, hybrid_expressions, hybrid_matrix,
-                      impedance, llewellyn, position_force, position_position, transmitted_impedance,
-                      transmitted_impedance_expr, transparency_error, z_width)
+import importlib
 
-__all__ = [
-    "dob_transfer_functions", "master_impedance", "q_filter",
-    "ARCHITECTURES", "architecture", "asmc_converged", "c_hat", "environment_impedance", "estimates",
-    "operator_impedance", "paper_architecture", "slave_impedance",
-    "Architecture", "ClosedLoop", "HybridMatrix", "Llewellyn", "ZWidth", "as_tf", "closed_loop",
-    "force_position", "four_channel", "frequency_grid", "hybrid_expressions", "hybrid_matrix",
-    "impedance", "llewellyn", "position_force", "position_position", "transmitted_impedance",
-    "transmitted_impedance_expr", "transparency_error", "z_width",
-]
+# Lazy (PEP 562): ``import uwteleop.linear.cli`` must not need python-control (an optional dependency,
+# ``uwteleop[analysis]``) until an analysis actually runs.
+_SOURCES = {
+    "dob": ("dob_transfer_functions", "master_impedance", "q_filter"),
+    "paper": ("ARCHITECTURES", "architecture", "asmc_converged", "c_hat", "environment_impedance",
+              "estimates", "operator_impedance", "paper_architecture", "slave_impedance"),
+    "twoport": ("Architecture", "ClosedLoop", "HybridMatrix", "Llewellyn", "ZWidth", "as_tf",
+                "closed_loop", "force_position", "four_channel", "frequency_grid", "hybrid_expressions",
+                "hybrid_matrix", "impedance", "llewellyn", "position_force", "position_position",
+                "transmitted_impedance", "transmitted_impedance_expr", "transparency_error", "z_width"),
+}
+_WHERE = {name: mod for mod, names in _SOURCES.items() for name in names}
+__all__ = [n for names in _SOURCES.values() for n in names]
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

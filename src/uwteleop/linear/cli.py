@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..compare import prepare_out_dir
 from ..errors import ConfigError
 from ..params import Config, parse_assignment
 from ..scenarios import get_scenario
@@ -25,10 +26,15 @@ __all__ = ["add_subcommand", "run_analyze", "prepare_out_dir", "load_config"]
 TOPICS = ("dob", "transparency", "stability")
 
 
+# the names of uwteleop.linear.paper.ARCHITECTURES, repeated so that building the parser needs no
+# python-control; a test checks that the two agree
+ARCHITECTURE_NAMES = ("paper", "paper-printed", "position-position", "position-force", "force-position",
+                      "four-channel")
+
+
 def add_subcommand(subparsers) -> argparse.ArgumentParser:
     """Add ``analyze`` to an argparse subparsers object; the handler is ``args.func(args) -> int``."""
-    from .paper import ARCHITECTURES
-
+    ARCHITECTURES = ARCHITECTURE_NAMES
     p = subparsers.add_parser(
         "analyze",
         help="frequency-domain analysis: DOB, transparency (hybrid matrix, Z_t, Z-width), stability",
@@ -63,17 +69,6 @@ def load_config(config: str | None, scenario: str | None, sets) -> Config:
     if sets:
         cfg = cfg.with_overrides(dict(parse_assignment(a) for a in sets))
     return cfg
-
-
-def prepare_out_dir(out: str | Path, force: bool) -> Path:
-    """Create ``out``; refuse an existing non-empty folder unless ``force``."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise ConfigError(f"--out {str(out)!r}: folder exists and is not empty; use --force to write into it")
-    out.mkdir(parents=True, exist_ok=True)
-    return out
 
 
 def _grid(args) -> np.ndarray:
@@ -233,8 +228,7 @@ def analyze_stability(cfg: Config, names, w: np.ndarray, out: Path) -> dict:
 
 
 def run_analyze(args) -> int:
-    from .paper import ARCHITECTURES
-
+    ARCHITECTURES = ARCHITECTURE_NAMES
     for n in args.architecture:
         if n not in ARCHITECTURES:
             raise ConfigError(f"--architecture {n!r}: unknown; allowed: {', '.join(ARCHITECTURES)}")

@@ -123,6 +123,10 @@ def architecture(name: str, cfg: Config | None = None, **kw) -> Architecture:
     :func:`paper_architecture` (eq41 is implied by the name) or override C_m, C_s of a preset."""
     cfg = cfg or Config()
     if name in ("paper", "paper-printed"):
+        bad = set(kw) - {"which_estimates", "added_mass", "dob"}
+        if bad:
+            raise ConfigError(f"architecture {name!r}: unknown option(s) {', '.join(sorted(bad))}; "
+                              "allowed: which_estimates, added_mass, dob (eq41 is set by the name)")
         return paper_architecture(cfg, eq41="derived" if name == "paper" else "printed", **kw)
     if name not in ARCHITECTURES:
         raise ConfigError(f"unknown architecture {name!r}; allowed: {', '.join(ARCHITECTURES)}")
