@@ -14,7 +14,7 @@ from ._jit import jit
 
 from . import layout as L
 
-__all__ = ["dob_continuous", "dob_discrete", "master_control", "slave_control", "sat"]
+__all__ = ["dob_continuous", "dob_discrete", "master_control", "slave_control", "control_sample", "sat"]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -191,3 +191,16 @@ def slave_control(x_m, v_m, a_m, x_s, v_s, c, p):
     c[L.C_XSF] = af * c[L.C_XSF] + (1.0 - af) * x_s
     c[L.C_TAUF] = af * c[L.C_TAUF] + (1.0 - af) * tau_s                             # tau_f of eq. (25)
     return tau_s, e, phi
+
+
+@jit
+def control_sample(x_m, v_m, a_m, f_h, x_s, v_s, f_s, c, p):
+    """Both controllers at one sample, in the order of the block diagram: master (DOB + force
+    reflection), then slave (ASMC).  Inputs are the measurements at t_k; ``c`` is updated.
+
+    Returns (tau_m, u_m, d_hat, tau_s, e, phi).  The simulator and :mod:`uwteleop.realtime` both call
+    this, so a controller in a user's own loop is the one that was simulated.
+    """
+    tau_m, u_m, d_hat = master_control(x_m, v_m, f_h, f_s, c, p)
+    tau_s, e, phi = slave_control(x_m, v_m, a_m, x_s, v_s, c, p)
+    return tau_m, u_m, d_hat, tau_s, e, phi

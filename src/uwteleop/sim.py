@@ -21,7 +21,7 @@ from ._jit import jit, jit_inline
 
 from . import layout as L
 from . import signals as S
-from .control import dob_discrete, master_control, slave_control
+from .control import control_sample, dob_discrete
 from .errors import SimulationDiverged
 from .models import master_body, rk4_period, slave_body
 from .params import Config
@@ -104,8 +104,7 @@ def sense_and_control(k, x, c, held, p, sig, substeps, noise, row):
     row[L.L_ALPHA_HAT_0], row[L.L_ALPHA_HAT_1], row[L.L_ALPHA_HAT_2] = \
         c[L.C_ALPHA0], c[L.C_ALPHA1], c[L.C_ALPHA2]          # the estimates used at t_k (before update)
     row[L.L_ETA_HAT_0], row[L.L_ETA_HAT_1], row[L.L_ETA_HAT_2] = c[L.C_ETA0], c[L.C_ETA1], c[L.C_ETA2]
-    tau_m, u_m, d_hat = master_control(ym, yv, yfh, yfs, c, p)
-    tau_s, e, phi = slave_control(ym, yv, a_m, ys, yvs, c, p)
+    tau_m, u_m, d_hat, tau_s, e, phi = control_sample(ym, yv, a_m, yfh, ys, yvs, yfs, c, p)
     held[0] = u_m
     held[1] = tau_s
     row[L.L_T] = k * p[L.P_T]

@@ -1,0 +1,76 @@
+"""The controllers outside the simulator: one object a user's own 1 kHz loop (a ROS 2 node, a hardware
+driver) calls once per sample.
+
+    ctl = uwteleop.realtime.TeleopController(uwteleop.Config())      # or a scenario's config
+    u_m, tau_s = ctl.step(x_m, v_m, a_m, f_h, x_s, v_s, f_s)          # every T seconds
+
+It runs exactly the compiled code the simulator runs (:func:`uwteleop.control.control_sample`), with
+the same parameter vector; its state (DOB filter, alpha_hat, eta_hat, regressor filters) is the
+explicit vector ``state`` that can be read, saved and restored.  No allocation per call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import layout as L
+from ._jit import jit
+from .control import control_sample
+from .params import Config
+from .sim import initial_controller_state, pack
+
+__all__ = ["TeleopController"]
+
+
+@jit
+def _step(y, c, p, out):
+    """y = [x_m, v_m, a_m, f_h, x_s, v_s, f_s]; out <- [u_m, tau_s, tau_m, d_hat, e, phi]."""
+    tau_m, u_m, d_hat, tau_s, e, phi = control_sample(y[0], y[1], y[2], y[3], y[4], y[5], y[6], c, p)
+    out[0], out[1], out[2], out[3], out[4], out[5] = u_m, tau_s, tau_m, d_hat, e, phi
+
+
+class TeleopController:
+    """Master DOB + force reflection (eqs. 28-34) and slave ASMC (eqs. 16-25) at period ``cfg.sim.T``.
+
+    Parameters
+    ----------
+    cfg : Config
+        Gains, nominal models, T.  The plant sections describe the simulated plant and are not used,
+        except ``slave.x0, v0`` and ``master.x0, v0`` which set the initial filter states.
+    """
+
+    def __init__(self, cfg: Config | None = None):
+        self.cfg = cfg or Config()
+        self._p = pack(self.cfg)
+        self._c0 = initial_controller_state(self.cfg)
+        self.state = self._c0.copy()
+        self._y = np.zeros(7)
+        self._out = np.zeros(6)
+
+    @property
+    def T(self) -> float:
+        return self.cfg.sim.T
+
+    def reset(self) -> None:
+        self.state[:] = self._c0
+
+    def step(self, x_m, v_m, a_m, f_h, x_s, v_s, f_s) -> tuple[float, float]:
+        """One sample: measurements at t_k in, actuator commands (u_m [N], tau_s [N]) out.
+
+        a_m is the master's acceleration (with ``asmc.a_m_source = "filtered"`` it is ignored and a
+        filtered derivative of v_m is used instead).
+        """
+        y = self._y
+        y[0], y[1], y[2], y[3], y[4], y[5], y[6] = x_m, v_m, a_m, f_h, x_s, v_s, f_s
+        _step(y, self.state, self._p, self._out)
+        return float(self._out[0]), float(self._out[1])
+
+    @property
+    def last(self) -> dict:
+        """Internals of the last step: u_m, tau_s, tau_m, d_hat, e, phi."""
+        return dict(zip(("u_m", "tau_s", "tau_m", "d_hat", "e", "phi"), self._out.tolist()))
+
+    @property
+    def estimates(self) -> dict:
+        c = self.state
+        return dict(alpha_hat=c[L.C_ALPHA0:L.C_ALPHA2 + 1].tolist(), eta_hat=c[L.C_ETA0:L.C_ETA2 + 1].tolist())
