@@ -12,8 +12,14 @@ import numpy as np
 import pytest
 
 import uwteleop
-from uwteleop.compare import (CONTROLLERS, MASTERS, TABLE_COLUMNS, add_subcommand, run_comparison,
-                              write_comparison)
+from uwteleop.compare import (
+    CONTROLLERS,
+    MASTERS,
+    TABLE_COLUMNS,
+    add_subcommand,
+    run_comparison,
+    write_comparison,
+)
 from uwteleop.errors import ConfigError
 
 
@@ -47,7 +53,7 @@ def test_table_shape_and_files(comp, tmp_path):
     md = (tmp_path / "comparison.md").read_text().splitlines()
     assert len(md) == 2 + len(comp.rows) and md[0].startswith("| scenario | controller | master |")
     assert (tmp_path / "overlay_free_dob.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    fig, axes = comp.plot_scenario("contact")
+    _, axes = comp.plot_scenario("contact")
     assert len(axes) == 3 and len(axes[1].lines) == 3
 
 

@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 import uwteleop
-from uwteleop.linear import (architecture, asmc_converged, closed_loop, environment_impedance,
-                             hybrid_matrix, master_impedance, operator_impedance, q_filter)
+from uwteleop.linear import (
+    architecture,
+    asmc_converged,
+    closed_loop,
+    environment_impedance,
+    hybrid_matrix,
+    master_impedance,
+    operator_impedance,
+    q_filter,
+)
 
 s = ct.tf("s")
 W = np.logspace(-1, 3, 30)

@@ -10,10 +10,23 @@ import sympy as sp
 
 import uwteleop
 from uwteleop.errors import ConfigError
-from uwteleop.linear import (architecture, closed_loop, force_position, four_channel, frequency_grid,
-                             hybrid_expressions, hybrid_matrix, impedance, llewellyn, paper_architecture,
-                             position_force,
-                             position_position, transmitted_impedance, transparency_error, z_width)
+from uwteleop.linear import (
+    architecture,
+    closed_loop,
+    force_position,
+    four_channel,
+    frequency_grid,
+    hybrid_expressions,
+    hybrid_matrix,
+    impedance,
+    llewellyn,
+    paper_architecture,
+    position_force,
+    position_position,
+    transmitted_impedance,
+    transparency_error,
+    z_width,
+)
 
 s = ct.tf("s")
 W = np.logspace(-1, 3.5, 40)

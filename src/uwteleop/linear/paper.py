@@ -27,8 +27,17 @@ import control as ct
 from ..errors import ConfigError
 from ..params import Config
 from .dob import master_impedance
-from .twoport import (Architecture, as_tf, clean, force_position, four_channel, impedance,
-                      position_force, position_position, s)
+from .twoport import (
+    Architecture,
+    as_tf,
+    clean,
+    force_position,
+    four_channel,
+    impedance,
+    position_force,
+    position_position,
+    s,
+)
 
 __all__ = ["ARCHITECTURES", "architecture", "paper_architecture", "estimates", "c_hat",
            "slave_impedance", "environment_impedance", "operator_impedance", "asmc_converged"]

@@ -8,10 +8,17 @@ import io
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .twoport import Architecture, frequency_grid, hybrid_matrix, llewellyn, transparency_error, z_width
+from .twoport import (
+    Architecture,
+    frequency_grid,
+    hybrid_matrix,
+    llewellyn,
+    transparency_error,
+    z_width,
+)
 
 __all__ = ["bode_plot", "hybrid_plot", "transmitted_impedance_plot", "z_width_plot", "llewellyn_plot",
            "figure_bytes"]

@@ -35,6 +35,7 @@ the measured acceleration, as the paper's C1 and every mass do), no less; a chan
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass, field, replace
 
@@ -177,14 +178,14 @@ class Architecture:
     def channels(self) -> dict:
         return {ch: getattr(self, ch) for ch in CHANNELS}
 
-    def with_channels(self, **channels) -> "Architecture":
+    def with_channels(self, **channels) -> Architecture:
         """A copy with some channels replaced (validated again)."""
         bad = set(channels) - set(CHANNELS) - {"name", "notes"}
         if bad:
             raise ConfigError(f"unknown channel(s) {', '.join(sorted(bad))}; allowed: {', '.join(CHANNELS)}")
         return replace(self, **channels)
 
-    def hybrid(self) -> "HybridMatrix":
+    def hybrid(self) -> HybridMatrix:
         return hybrid_matrix(self)
 
 
@@ -478,9 +479,7 @@ class ClosedLoop:
         C = np.hstack([b[2] for b in blocks])
         D = np.hstack([b[3] for b in blocks])
         sys = ct.ss(A, B, C, D, inputs=list(self.INPUTS), outputs=list(self.OUTPUTS))
-        try:
-            import slycot  # noqa: F401
-        except ImportError:
+        if importlib.util.find_spec("slycot") is None:
             return sys
         return ct.minreal(sys, verbose=False)
 
