@@ -187,7 +187,7 @@ def _has_noise(cfg: Config) -> bool:
 
 
 def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = None,
-              names: Sequence[str] | None = None, threads: int | None = None, block: int = 32,
+              names: Sequence[str] | None = None, threads: int | None = None, block: int = 16,
               max_bytes: float = 256e6) -> BatchResult:
     """Run B configurations with the time-major compiled engine; metrics of all, logs of some.
 
