@@ -95,7 +95,7 @@ def main() -> None:
     rows = []
     for name in SCENARIOS:
         uwteleop.simulate(name)
-        ts = timed(lambda: uwteleop.simulate(name), rep)
+        ts = timed(lambda name=name: uwteleop.simulate(name), rep)
         rows.append((name, statistics.median(ts), min(ts)))
 
     # peers, on the contact scenario
@@ -114,6 +114,22 @@ def main() -> None:
                         str(out / f"r{i}")], check=True, capture_output=True)
         runs.append(time.perf_counter() - t0)
     bare = statistics.median(subprocess_seconds("import uwteleop") for _ in range(3))
+
+    # the real-time controller object, called from Python as a user's loop would
+    from uwteleop.realtime import TeleopController
+
+    ctl = TeleopController(cfg)
+    meas = [tuple(float(a_[k]) for a_ in (tr_["x_m"], tr_["v_m"], tr_["a_m"], tr_["f_h"], tr_["x_s"],
+                                          tr_["v_s"], tr_["f_s"]))
+            for tr_ in [uwteleop.simulate("contact")] for k in range(2000)]
+    ctl.step(*meas[0])
+    step_times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for y in meas:
+            ctl.step(*y)
+        step_times.append((time.perf_counter() - t0) / len(meas))
+    rt_step = statistics.median(step_times)
 
     # accuracy of the defaults
     a = uwteleop.simulate("contact")
@@ -138,6 +154,7 @@ def main() -> None:
               f"| `import uwteleop` alone (median of 3) | {bare:.2f} |",
               f"| JIT compile + first run, cold cache | {cold:.2f} |",
               f"| JIT load + first run, cached | {cached:.2f} |",
+              f"| `TeleopController.step` from Python, per call | {rt_step * 1e6:.1f} us |",
               "", "## Accuracy of the defaults (contact, 10 s)", "",
               f"- max |x_s(substeps=1) - x_s(substeps=16)| = {sub_err:.2e} m "
               f"(tracking error max {a.metrics['max_pos_error']:.2e} m)",

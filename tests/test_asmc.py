@@ -79,7 +79,8 @@ def test_switching_gains_adapt_only_outside_the_boundary_layer():
 
 
 def test_pd_special_case_keeps_estimates_fixed():
-    """Gamma = 0, Omega = 0: alpha_hat and eta_hat stay at their initial values (PD + nominal feed-forward)."""
+    """Gamma = 0, Omega = 0: alpha_hat and eta_hat stay at their initial values (PD with nominal
+    feed-forward)."""
     traj = uwteleop.simulate("free", **{"asmc.Gamma": [0.0] * 3, "asmc.Omega": [0.0] * 3})
     for i, a0 in enumerate(traj.config.asmc.alpha_hat0):
         assert (traj[f"alpha_hat_{i}"] == a0).all()

@@ -7,7 +7,6 @@ Controller state (DOB filter state, alpha_hat, eta_hat, regressor filters) lives
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from ._jit import jit

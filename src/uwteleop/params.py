@@ -124,7 +124,7 @@ class _Section:
             object.__setattr__(self, f.name, _coerce(key, getattr(self, f.name), f))
 
     @classmethod
-    def from_dict(cls, d: dict) -> "_Section":
+    def from_dict(cls, d: dict) -> _Section:
         names = {f.name for f in dataclasses.fields(cls)}
         for k in d:
             if k not in names:
@@ -344,13 +344,16 @@ class Config:
             )
 
     def boundary_layer_gain_limit(self) -> float:
-        """Largest K_d + eta/eps the sampled slave loop tolerates: T (K_d + eta/eps) / m_min < 2 (MODEL.md)."""
+        """Largest K_d + eta/eps the sampled slave loop tolerates: T (K_d + eta/eps) / m_min < 2.
+
+        MODEL.md, "Slave controller": inside the boundary layer the switching term is a gain eta/eps.
+        """
         m_min = self.slave.m_s + (self.environment.m_e if self.environment.enabled else 0.0)
         return 2.0 * m_min / self.sim.T
 
     # -- dict / TOML ------------------------------------------------------------------------------
     @classmethod
-    def from_dict(cls, d: dict) -> "Config":
+    def from_dict(cls, d: dict) -> Config:
         if not isinstance(d, dict):
             raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
         for name in d:
@@ -369,7 +372,7 @@ class Config:
         return tomli_w.dumps(self.to_dict())
 
     @classmethod
-    def from_toml(cls, path: str | Path, base: "Config | None" = None) -> "Config":
+    def from_toml(cls, path: str | Path, base: Config | None = None) -> Config:
         """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
         path = Path(path)
         try:
@@ -384,7 +387,7 @@ class Config:
             raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
         return (base or cls()).merged(d)
 
-    def merged(self, d: dict) -> "Config":
+    def merged(self, d: dict) -> Config:
         """A copy with the sections/keys of the nested dict ``d`` replaced."""
         if not isinstance(d, dict):
             raise ConfigError(f"a configuration must be a table of sections, got {d!r}")
@@ -399,7 +402,7 @@ class Config:
             full[name].update(keys)
         return Config.from_dict(full)
 
-    def with_overrides(self, overrides: dict[str, Any]) -> "Config":
+    def with_overrides(self, overrides: dict[str, Any]) -> Config:
         """A copy with dotted keys replaced: ``{"asmc.K_d": 50.0, "sim.T": 5e-4}``."""
         nested: dict[str, dict] = {}
         for key, value in overrides.items():

@@ -68,9 +68,10 @@ class TeleopController:
     @property
     def last(self) -> dict:
         """Internals of the last step: u_m, tau_s, tau_m, d_hat, e, phi."""
-        return dict(zip(("u_m", "tau_s", "tau_m", "d_hat", "e", "phi"), self._out.tolist()))
+        return dict(zip(("u_m", "tau_s", "tau_m", "d_hat", "e", "phi"), self._out.tolist(), strict=True))
 
     @property
     def estimates(self) -> dict:
         c = self.state
-        return dict(alpha_hat=c[L.C_ALPHA0:L.C_ALPHA2 + 1].tolist(), eta_hat=c[L.C_ETA0:L.C_ETA2 + 1].tolist())
+        return dict(alpha_hat=c[L.C_ALPHA0:L.C_ALPHA2 + 1].tolist(),
+                    eta_hat=c[L.C_ETA0:L.C_ETA2 + 1].tolist())

@@ -91,7 +91,7 @@ class Trajectory:
         return Config.from_dict(self.params)
 
     @classmethod
-    def from_log(cls, log: np.ndarray, cfg: Config, name: str, wall_time: float) -> "Trajectory":
+    def from_log(cls, log: np.ndarray, cfg: Config, name: str, wall_time: float) -> Trajectory:
         from . import __version__
         from .metrics import compute_metrics
 
@@ -121,7 +121,7 @@ class Trajectory:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "Trajectory":
+    def load(cls, path: str | Path) -> Trajectory:
         with np.load(Path(path), allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
             signals = {n: z[f"sig_{n}"] for n in meta["names"]}
