@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..compare import prepare_out_dir
-from ..errors import ConfigError
+from ..errors import ConfigError, UwteleopError
 from ..params import Config, parse_assignment
 from ..scenarios import get_scenario
 from ..trajectory import atomic_write_bytes, atomic_write_text
@@ -228,6 +228,11 @@ def analyze_stability(cfg: Config, names, w: np.ndarray, out: Path) -> dict:
 
 
 def run_analyze(args) -> int:
+    import importlib.util
+
+    if importlib.util.find_spec("control") is None:
+        raise UwteleopError("uwteleop analyze needs python-control: pip install 'uwteleop[analysis]' "
+                            "(or pip install control)")
     ARCHITECTURES = ARCHITECTURE_NAMES
     for n in args.architecture:
         if n not in ARCHITECTURES:
