@@ -65,7 +65,8 @@ from .params import Config, split_key
 from .scenarios import get_scenario
 from .trajectory import atomic_write_bytes, atomic_write_text
 
-__all__ = ["sweep", "montecarlo", "run_study", "load_study", "study_table", "grid_view", "StudyError",
+__all__ = ["sweep", "montecarlo", "run_study", "load_study", "save_study", "study_table", "grid_view",
+           "StudyError", "add_subcommands",
            "DISTRIBUTIONS", "CHATTER_THRESHOLD"]
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
@@ -532,6 +533,21 @@ def run_study(spec: _Spec, *, log=False, scheduler=None, workers: int | None = N
     fp = spec.fingerprint(int(chunk_size), sorted(logged))
     tasks = [_chunk_task(spec, i, s, min(n, s + chunk_size), logged)
              for i, s in enumerate(range(0, n, chunk_size))]
+    with contextlib.ExitStack() as stack:
+        # connect first: an unreachable scheduler fails before anything is written
+        client = stack.enter_context(_dask_client(scheduler, workers, timeout)) if use_dask else None
+        results, failures = _execute(spec, tasks, fp, n, chunk_size, out, resume, force, progress,
+                                     retries, threads, client)
+    ds = _merge(spec, [results[i] for i in sorted(results)], chatter_threshold)
+    if failures:
+        raise StudyError(sorted(failures, key=lambda f: f["chunk"]), partial=ds)
+    if out is not None:
+        save_study(ds, Path(out) / "study.nc")
+    return ds
+
+
+def _execute(spec, tasks, fp, n, chunk_size, out, resume, force, progress, retries, threads, client):
+    """Run the chunks not yet on disk; returns ({chunk index: result}, failures)."""
     results: dict[int, dict] = {}
     chunk_dir = None
     if out is not None:
@@ -564,20 +580,14 @@ def run_study(spec: _Spec, *, log=False, scheduler=None, workers: int | None = N
     try:
         if not todo:
             failures = []
-        elif use_dask:
-            with _dask_client(scheduler, workers, timeout) as client:
-                failures = _run_dask(spec, todo, retries, on_done, client)
+        elif client is not None:
+            failures = _run_dask(spec, todo, retries, on_done, client)
         else:
             failures = _run_local(spec, todo, retries, on_done, threads=threads)
     finally:
         if bar is not None:
             bar.close()
-    ds = _merge(spec, [results[i] for i in sorted(results)], chatter_threshold)
-    if failures:
-        raise StudyError(sorted(failures, key=lambda f: f["chunk"]), partial=ds)
-    if out is not None:
-        save_study(ds, out / "study.nc")
-    return ds
+    return results, failures
 
 
 def _log_runs(log, n: int) -> set[int]:
@@ -786,3 +796,10 @@ def grid_view(ds):
     keys = json.loads(ds.attrs["parameters"])
     table = ds[[v for v in ds.data_vars if ds[v].dims == ("run",)]]
     return table.set_index(run=keys).unstack("run")
+
+
+def add_subcommands(subparsers) -> None:
+    """CLI hook: ``sweep FILE.toml`` and ``montecarlo FILE.toml`` (see :mod:`uwteleop.study_cli`)."""
+    from .study_cli import add_subcommands as _add
+
+    _add(subparsers)
