@@ -38,7 +38,7 @@ from numba import njit
 from ..errors import ConfigError
 
 __all__ = ["Arm", "Fluid", "load_arm", "preset_dir", "PRESETS", "cylinder_added_mass",
-           "cylinder_quadratic_drag", "fluid_wrenches_kernel"]
+           "cylinder_quadratic_drag", "fluid_wrenches_kernel", "solve_kernel"]
 
 DATA = Path(__file__).parent / "data"
 PRESETS = ("planar2", "oberon3", "alpha3", "planar2_master", "phantom3")
@@ -225,6 +225,49 @@ def added_mass_matrix_kernel(Jj, A, MA, out):
 
 
 @njit(cache=True)
+def total_mass_kernel(Hu, HA, s_A, out):
+    """out = sym(Hu) + s_A sym(HA): crba's upper triangle completed, plus the added mass."""
+    n = Hu.shape[0]
+    for i in range(n):
+        for j in range(i, n):
+            v = Hu[i, j] + s_A * 0.5 * (HA[i, j] + HA[j, i])
+            out[i, j] = v
+            out[j, i] = v
+
+
+@njit(cache=True)
+def solve_kernel(H, b):
+    """x = H^-1 b for a small SPD H (Cholesky; what np.linalg.solve costs 15 us of overhead for)."""
+    n = H.shape[0]
+    Lm = np.zeros((n, n))
+    for j in range(n):
+        s = H[j, j]
+        for k in range(j):
+            s -= Lm[j, k] * Lm[j, k]
+        if s <= 0.0:
+            return np.linalg.solve(H, b)
+        Lm[j, j] = math.sqrt(s)
+        for i in range(j + 1, n):
+            s = H[i, j]
+            for k in range(j):
+                s -= Lm[i, k] * Lm[j, k]
+            Lm[i, j] = s / Lm[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= Lm[i, k] * y[k]
+        y[i] = s / Lm[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= Lm[k, i] * x[k]
+        x[i] = s / Lm[i, i]
+    return x
+
+
+@njit(cache=True)
 def link_columns_kernel(Jj, W, out):
     """out[:, l] = -J_l^T W[l]: the joint torque that inverse dynamics adds for a wrench W[l] on link l."""
     nl, _, n = Jj.shape
@@ -353,6 +396,20 @@ def _read_yaml(path: Path):
     return d
 
 
+def _urdf_link_masses(urdf: Path) -> dict:
+    """{link name: mass [kg]} as written in the URDF (Pinocchio lumps them into joint bodies)."""
+    import xml.etree.ElementTree as ET
+
+    out = {}
+    for link in ET.parse(urdf).getroot().iter("link"):
+        m = link.find("inertial/mass")
+        try:
+            out[link.get("name")] = float(m.get("value")) if m is not None else 0.0
+        except (TypeError, ValueError):
+            raise ConfigError(f"{urdf}: link {link.get('name')!r}, field inertial/mass: not a number") from None
+    return out
+
+
 def _build_model(urdf: Path) -> pin.Model:
     if not urdf.is_file():
         raise ConfigError(f"{urdf}: URDF file not found")
@@ -445,12 +502,13 @@ class Arm:
             if name not in bodies:
                 raise _err(hf, f"link {name!r} is not a link of {self.urdf} (links: {', '.join(bodies)})")
         if medium == "water":
+            masses = _urdf_link_masses(self.urdf)
             for name, fid in bodies.items():
                 fr = model.frames[fid]
                 if fr.parentJoint == 0 or name in links:
                     continue
-                if fr.inertia.mass > 0.0:
-                    raise _err(hf, f"link {name!r} of {self.urdf.name} (mass {fr.inertia.mass:g} kg) has no "
+                if masses.get(name, 0.0) > 0.0:
+                    raise _err(hf, f"link {name!r} of {self.urdf.name} (mass {masses[name]:g} kg) has no "
                                    "hydrodynamics block; add one under links (every moving link in water)")
         names, MA, Dl, Dq, rhoV, A, Rjh, joints, cobs = [], [], [], [], [], [], [], [], []
         for name, block in links.items():
@@ -558,11 +616,13 @@ class Arm:
 
     def mass_matrix(self, q, s_A: float = 1.0) -> np.ndarray:
         """H_total(q) = crba + s_A sum_l J_l^T M_A,l J_l  (MODEL.md: added mass inside H)."""
-        H = pin.crba(self.model, self.data, q)
-        H = np.triu(H) + np.triu(H, 1).T
+        Hu = pin.crba(self.model, self.data, q)
+        H = np.empty((self.n, self.n))
         if self.hydro_joints and s_A != 0.0:
             added_mass_matrix_kernel(self.joint_jacobians(q), self.A, self.MA, self._HA)
-            H = H + s_A * 0.5 * (self._HA + self._HA.T)
+            total_mass_kernel(Hu, self._HA, s_A, H)
+        else:
+            total_mass_kernel(Hu, self._HA, 0.0, H)
         return H
 
     def added_mass_matrix(self, q) -> np.ndarray:
@@ -575,7 +635,7 @@ class Arm:
     def forward_dynamics(self, q, v, tau, fluid: Fluid = STILL) -> np.ndarray:
         """a = H_total^-1 (tau - ID(q, v, 0)): the exact forward of :meth:`inverse_dynamics`."""
         b = self.inverse_dynamics(q, v, self._zero, fluid)
-        return np.linalg.solve(self.mass_matrix(q, fluid.s_A), tau - b)
+        return solve_kernel(self.mass_matrix(q, fluid.s_A), tau - b)
 
     def coriolis_matrix(self, q, v, fluid: Fluid = STILL) -> np.ndarray:
         """C(q, v) with added mass, Christoffel-consistent, by polarization of c(q, v) = ID(q, v, 0) - ID(q, 0, 0)

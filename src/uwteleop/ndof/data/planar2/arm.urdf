@@ -36,7 +36,7 @@ Hydrodynamics in hydro.yaml.
     <!-- m_e = 2, lc_e = 0.6, delta_e = 30 deg, I_e = 0.25 (Slotine & Li) -->
   <link name="link2">
     <inertial>
-      <origin xyz="0.519615 0 0.3" rpy="0 0 0"/>
+      <origin xyz="0.5196152422706632 0 0.3" rpy="0 0 0"/>
       <mass value="2"/>
       <inertia ixx="0.002" ixy="0" ixz="0" iyy="0.25" iyz="0" izz="0.25"/>
     </inertial>

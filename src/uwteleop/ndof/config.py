@@ -1,0 +1,335 @@
+"""Configuration of the n-DOF teleoperator: one frozen section per block of the loop.
+
+    [arm] [operator] [master] [dob] [slave] [environment] [asmc] [sim]
+
+Keys are the paper's symbols where the paper has one; units and the source of every default are in the
+field's doc ("paper" = Kwon, Ryu, Lee, Hong; "ours" = a value the paper leaves open).  Per-axis values
+(``operator.f_op_amp1``, ``environment.normal``, ...) are arrays with one entry per task axis; their
+length is checked against the arm.  Errors name the key, the value and what is allowed
+(:class:`uwteleop.errors.ConfigError`).  Built from :func:`uwteleop.params.P` and ``_Section`` like the
+1-DOF :class:`uwteleop.params.Config`, with the same methods.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from ..errors import ConfigError
+from ..params import P, _Section
+
+__all__ = ["NdofConfig", "ArmParams", "OperatorParams", "MasterParams", "DOBParams", "SlaveParams",
+           "EnvironmentParams", "ASMCParams", "SimParams"]
+
+SLAVE_PRESETS = ("planar2", "oberon3", "alpha3")
+MASTER_PRESETS = ("planar2_master", "phantom3")
+
+
+class _NSection(_Section):
+    """_Section plus free-text fields (``P(..., choices=None)`` on a str: any string)."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            if isinstance(f.default, str) and f.metadata["choices"] is None:
+                v = getattr(self, f.name)
+                if not isinstance(v, str):
+                    raise ConfigError(f"{self.SECTION}.{f.name} = {v!r}: must be a string")
+        super().__post_init__()
+
+
+@dataclass(frozen=True)
+class ArmParams(_NSection):
+    """Which arms: a preset shipped in ``uwteleop/ndof/data`` or a folder with ``arm.urdf`` + ``hydro.yaml``."""
+
+    SECTION = "arm"
+    slave: str = P("oberon3", "", "slave arm preset", choices=SLAVE_PRESETS)
+    slave_dir: str = P("", "", "folder of your own slave arm (arm.urdf + hydro.yaml); overrides slave")
+    master: str = P("phantom3", "", "master device preset", choices=MASTER_PRESETS)
+    master_dir: str = P("", "", "folder of your own master device; overrides master")
+
+
+@dataclass(frozen=True)
+class OperatorParams(_Section):
+    """Operator hand, one 1-DOF impedance per task axis of the master (MODEL.md, n-DOF form of Sec. 6):
+
+        f_h = f_op*(t) - (m_op a_m + b_op v_m + k_op (x_m - x_m0))       (per axis)
+        f_op*_i(t) = A1_i (1 - cos(pi t / 2)) + A2_i (sin(w2 t) + sin(pi t / 8))   (Sec. 6's profile)
+
+    The hand holds the handle rigidly: hand and master are one body.  The paper's 200/50 N and
+    Z_op = s + 50 + 2000/s are for a 2 kg 1-DOF master; a desk haptic device and a relaxed grasp take
+    a few N and a few hundred N/m (ours).
+    """
+
+    SECTION = "operator"
+    m_op: float = P(0.2, "kg", "hand mass per axis (ours)", ge=0.0)
+    b_op: float = P(5.0, "N s/m", "hand damping per axis (ours)", ge=0.0)
+    k_op: float = P(200.0, "N/m", "hand stiffness per axis (ours)", ge=0.0)
+    f_op_variant: str = P("literal", "", "reading of the garbled sine term of f_op* (MODEL.md)",
+                          choices=("literal", "pi_t_over_4", "zero"))
+    f_op_amp1: tuple = P((2.0, 1.0, -2.0), "N", "A1 per axis, the 1 - cos(pi t/2) term (ours)")
+    f_op_amp2: tuple = P((1.0, 1.0, 0.5), "N", "A2 per axis, the two sine terms (ours)")
+
+
+@dataclass(frozen=True)
+class MasterParams(_Section):
+    """Master device (true plant), joint space, with the hand attached (MODEL.md):
+
+        (H_m + J^T M_op J) a + c_m + g_m + F_m(v) = u_m + J^T (f_op* - M_op Jdot v - B_op xd - K_op dx)
+
+    F_m = friction_scale (b v + F_c tanh(v / v_eps)), b and F_c from the device's URDF.  Force reflection
+    (eq. 34) per joint: tau_m,i = Zhat_m,i v_i - (J_m^T f_r)_i with f_r = k_force f_s.  Workspace
+    scaling: the slave's command is x_d = x_s0 + k_pos (x_m - x_m0) (same axes, no rotation).
+    """
+
+    SECTION = "master"
+    friction_scale: float = P(1.0, "", "true seal friction / the URDF's (ours)", ge=0.0)
+    v_eps: float = P(0.01, "rad/s", "smoothing velocity of the friction's sign (ours)", gt=0.0)
+    reflection: bool = P(True, "", "force reflection eq. (34); false: tau_m = 0")
+    k_pos: float = P(5.0, "", "slave/master position scale (ours)", gt=0.0)
+    k_force: float = P(0.02, "", "master/slave force scale of the reflected force (ours)", ge=0.0)
+
+
+@dataclass(frozen=True)
+class DOBParams(_Section):
+    """One disturbance observer per master joint, eqs. (28)-(33), nominal model m_n,i s^2 + b_n,i s with
+    m_n,i the diagonal of the nominal inertia at x_m0 and b_n,i the URDF damping (MODEL.md); the design is
+    :func:`uwteleop.control.dob_discrete`, the per-sample step :func:`uwteleop.control.master_control`."""
+
+    SECTION = "dob"
+    enabled: bool = P(True, "", "use the DOB (false: u_m = tau_m)")
+    tau_c: float = P(0.01, "s", "Q-filter time constant (ours: the paper gives none)", gt=0.0)
+    method: str = P("tustin", "", "discretisation (control.dob_discrete)", choices=("tustin", "zoh"))
+    m_n_scale: float = P(1.0, "", "nominal inertia = m_n_scale * diag H_m(q_m0) (ours)", gt=0.0)
+
+
+@dataclass(frozen=True)
+class SlaveParams(_Section):
+    """True slave vs the files' (nominal) values: the uncertainties rho of eq. (8) (ours, MODEL.md).
+
+    added mass s_A(t) = added_mass_scale + added_mass_var (1 - cos 2 pi f t) / 2   (the paper's m_ad(t),
+    generalised); current v_c(t) = current (1 + current_var sin 2 pi current_freq t), world frame.
+    """
+
+    SECTION = "slave"
+    added_mass_scale: float = P(1.0, "", "true added mass / the file's, at t = 0 (ours)", ge=0.0)
+    added_mass_var: float = P(0.5, "", "peak extra added-mass fraction, 1 Hz like m_ad(t) (ours)", ge=0.0)
+    added_mass_freq: float = P(1.0, "Hz", "frequency of the added-mass variation (paper's m_ad)", ge=0.0)
+    buoyancy_scale: float = P(1.0, "", "true buoyancy / the file's (ours)", ge=0.0)
+    drag_scale: float = P(1.5, "", "true drag / the file's (ours)", ge=0.0)
+    friction_scale: float = P(1.2, "", "true seal friction / the URDF's (ours)", ge=0.0)
+    payload: float = P(0.0, "kg", "unmodelled point mass at the tool (ours)", ge=0.0)
+    v_eps: float = P(0.05, "rad/s", "smoothing velocity of the seal friction's sign (ours)", gt=0.0)
+    current: tuple = P((0.0, 0.0, 0.0), "m/s", "ocean current, world x y z (ours)", length=3)
+    current_var: float = P(0.0, "", "relative amplitude of the current's variation (ours)", ge=0.0)
+    current_freq: float = P(0.5, "Hz", "frequency of the current's variation (ours)", ge=0.0)
+
+
+@dataclass(frozen=True)
+class EnvironmentParams(_Section):
+    """Environment, eq. (2) in task space, unilateral: a flat surface with unit normal n (task axes),
+    through the point x_s0 + distance n (x_s0: the slave's initial tool position).  With
+    delta = n . (x_s - p):
+
+        f_s = n (m_e delta_dd + max(0, b_e delta_d + k_e delta))   while delta > 0, else 0
+
+    i.e. M_e = m_e n n^T, D_e = b_e n n^T, K_e = k_e n n^T (a frictionless surface: rank one, so only
+    positive semi-definite, not the paper's PD).  Z_e = 50 + 1000/s (paper, Sec. 6).
+    """
+
+    SECTION = "environment"
+    enabled: bool = P(False, "", "is there a surface (false: free motion)")
+    normal: tuple = P((0.0, 0.0, -1.0), "", "surface normal, pointing into the object, task axes")
+    distance: float = P(0.0, "m", "surface position along the normal from x_s0 (ours)")
+    m_e: float = P(0.0, "kg", "environment mass (paper: Z_e has none)", ge=0.0)
+    b_e: float = P(50.0, "N s/m", "environment damping (paper)", ge=0.0)
+    k_e: float = P(1000.0, "N/m", "environment stiffness (paper)", ge=0.0)
+
+
+@dataclass(frozen=True)
+class ASMCParams(_Section):
+    """Task-space adaptive sliding mode slave controller, eqs. (16)-(25) with eq. (3)'s Pi = [J^-1; I]
+    and the signs of MODEL.md (see :mod:`uwteleop.ndof.controller`).
+
+    Gamma: adaptation gains of the parameter groups [rigid body (10 per link), added-mass scale per link,
+    buoyancy scale per link, drag scales (linear, quadratic) per link, seal friction (b, F_c) per joint];
+    Gamma_e: of the environment's [m_e, b_e, k_e, k_e * distance].
+    """
+
+    SECTION = "asmc"
+    Lambda: float = P(20.0, "1/s", "sliding-surface slope (ours; paper 70 for its 1-DOF)", gt=0.0)
+    K_d: float = P(300.0, "N s/m", "sliding-variable gain, task space (ours)", ge=0.0)
+    Gamma: tuple = P((0.05, 0.5, 0.5, 0.5, 0.5), "", "adaptation gains per group (ours)", ge=0.0,
+                     length=5)
+    Gamma_e: tuple = P((0.0, 20.0, 2000.0, 200.0), "", "environment adaptation gains (paper's 20, 2000)",
+                       ge=0.0, length=4)
+    Omega: tuple = P((20.0, 0.0, 0.0), "", "switching-gain learning rates (ours)", ge=0.0, length=3)
+    eta_hat0: tuple = P((0.0, 0.0, 0.0), "", "initial switching gains (ours)", ge=0.0, length=3)
+    eps: float = P(0.02, "m/s", "boundary layer of sat(phi/eps) and dead zone of eta (ours)", gt=0.0)
+    composite: bool = P(False, "", "use the prediction-error term W^T E_w of eq. (20)")
+    lambda_f: float = P(100.0, "rad/s", "filter bandwidth of W and tau_f, eqs. (24)-(25) (paper)", gt=0.0)
+    a_m_source: str = P("exact", "", "master acceleration in the reference (ours)",
+                        choices=("exact", "filtered"))
+    lambda_a: float = P(200.0, "rad/s", "bandwidth of the filtered derivative of v_m (ours)", gt=0.0)
+    damping: float = P(0.01, "m", "damped least squares at singularities, J^T (J J^T + d^2 I)^-1 (ours)",
+                       gt=0.0)
+    sigma_warn: float = P(0.02, "m", "warn when the smallest singular value of J_s falls below (ours)",
+                          gt=0.0)
+
+
+@dataclass(frozen=True)
+class SimParams(_Section):
+    """Sampled-data engine: both controllers every T with zero-order hold, plants by RK4 substeps."""
+
+    SECTION = "sim"
+    T: float = P(0.001, "s", "control period (ours)", gt=0.0)
+    substeps: int = P(1, "", "RK4 steps per period (ours)", ge=1, integer=True)
+    t_final: float = P(10.0, "s", "run length (ours: 2.5 periods of the 4 s main term)", gt=0.0)
+    state_limit: float = P(1.0e5, "rad, rad/s, N, N m", "beyond this a signal counts as diverged", gt=0.0)
+    t_transient: float = P(1.0, "s", "start-up transient left out of the 'steady' metrics (ours)", ge=0.0)
+
+
+_SECTIONS = {
+    "arm": ArmParams,
+    "operator": OperatorParams,
+    "master": MasterParams,
+    "dob": DOBParams,
+    "slave": SlaveParams,
+    "environment": EnvironmentParams,
+    "asmc": ASMCParams,
+    "sim": SimParams,
+}
+
+# per-task-axis arrays: their length must equal the arm's DOF
+PER_AXIS = ("operator.f_op_amp1", "operator.f_op_amp2", "environment.normal")
+
+
+def split_key(key: str) -> tuple[str, str]:
+    """``"asmc.K_d"`` or ``"asmc__K_d"`` -> ``("asmc", "K_d")``; unknown section/key -> ConfigError."""
+    if not isinstance(key, str):
+        raise ConfigError(f"a key must be 'section.key', got {key!r}")
+    sep = "." if "." in key else "__"
+    parts = key.split(sep)
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"key {key!r}: must be 'section.key', e.g. 'asmc.K_d'")
+    if parts[0] not in _SECTIONS:
+        raise ConfigError(f"key {key!r}: unknown section {parts[0]!r}; allowed: " + ", ".join(_SECTIONS))
+    names = {f.name for f in dataclasses.fields(_SECTIONS[parts[0]])}
+    if parts[1] not in names:
+        raise ConfigError(f"unknown key {parts[0]}.{parts[1]}; allowed keys in [{parts[0]}]: "
+                          + ", ".join(sorted(names)))
+    return parts[0], parts[1]
+
+
+@dataclass(frozen=True)
+class NdofConfig:
+    """The whole n-DOF set-up (see the module docstring)."""
+
+    arm: ArmParams = field(default_factory=ArmParams)
+    operator: OperatorParams = field(default_factory=OperatorParams)
+    master: MasterParams = field(default_factory=MasterParams)
+    dob: DOBParams = field(default_factory=DOBParams)
+    slave: SlaveParams = field(default_factory=SlaveParams)
+    environment: EnvironmentParams = field(default_factory=EnvironmentParams)
+    asmc: ASMCParams = field(default_factory=ASMCParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+    def __post_init__(self):
+        T = self.sim.T
+        if self.sim.t_final < T:
+            raise ConfigError(f"sim.t_final = {self.sim.t_final!r}: must be >= sim.T = {T!r}")
+        if self.sim.t_final / T > 1.0e7:
+            raise ConfigError(f"sim.t_final / sim.T = {self.sim.t_final / T:.3g}: must be <= 1e7 samples")
+        if self.dob.enabled and self.dob.tau_c < 2.0 * T:
+            raise ConfigError(f"dob.tau_c = {self.dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
+                              "(a Q filter as fast as the sampling is no observer, MODEL.md)")
+        nrm = math.sqrt(sum(c * c for c in self.environment.normal))
+        if self.environment.enabled and not nrm > 0.0:
+            raise ConfigError(f"environment.normal = {list(self.environment.normal)!r}: must be a non-zero vector")
+
+    def check_dof(self, n_slave: int, n_master: int) -> None:
+        """Per-axis arrays must have one entry per task axis; master and slave must have the same task."""
+        if n_slave != n_master:
+            raise ConfigError(f"arm: the slave has {n_slave} task axes and the master {n_master}; "
+                              "they must be equal (e.g. planar2 with planar2_master)")
+        for key in PER_AXIS:
+            v = self.get(key)
+            if len(v) != n_slave:
+                raise ConfigError(f"{key} = {list(v)!r}: must have {n_slave} entries, one per task axis of "
+                                  f"the {n_slave}-DOF arm")
+
+    # -- dict / TOML (as uwteleop.params.Config) ---------------------------------------------------
+    @classmethod
+    def from_dict(cls, d: dict) -> "NdofConfig":
+        if not isinstance(d, dict):
+            raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
+        for name in d:
+            if name not in _SECTIONS:
+                raise ConfigError(f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS))
+            if not isinstance(d[name], dict):
+                raise ConfigError(f"[{name}] must be a table of keys, got {d[name]!r}")
+        return cls(**{n: _SECTIONS[n].from_dict(d.get(n, {})) for n in _SECTIONS})
+
+    def to_dict(self) -> dict:
+        return {n: getattr(self, n).to_dict() for n in _SECTIONS}
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, path: str | Path, base: "NdofConfig | None" = None) -> "NdofConfig":
+        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"cannot read config file {str(path)!r}: not UTF-8 text") from None
+        try:
+            d = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+        return (base or cls()).merged(d)
+
+    def merged(self, d: dict) -> "NdofConfig":
+        """A copy with the sections/keys of the nested dict ``d`` replaced."""
+        if not isinstance(d, dict):
+            raise ConfigError(f"a configuration must be a table of sections, got {d!r}")
+        full = self.to_dict()
+        for name, keys in d.items():
+            if name not in _SECTIONS:
+                raise ConfigError(f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS))
+            if not isinstance(keys, dict):
+                raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
+            full[name].update(keys)
+        return NdofConfig.from_dict(full)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "NdofConfig":
+        """A copy with dotted (or double-underscore) keys replaced: ``{"asmc.K_d": 50.0}``."""
+        nested: dict[str, dict] = {}
+        for key, value in (overrides or {}).items():
+            section, name = split_key(key)
+            nested.setdefault(section, {})[name] = value
+        return self.merged(nested)
+
+    def get(self, key: str):
+        section, name = split_key(key)
+        return getattr(getattr(self, section), name)
+
+    @staticmethod
+    def keys() -> list[str]:
+        return [f"{s}.{f.name}" for s, c in _SECTIONS.items() for f in dataclasses.fields(c)]
+
+    @staticmethod
+    def describe(key: str) -> dict:
+        section, name = split_key(key)
+        for f in dataclasses.fields(_SECTIONS[section]):
+            if f.name == name:
+                return dict(f.metadata) | {"default": f.default}
+        raise ConfigError(f"unknown key {key}")

@@ -1,0 +1,280 @@
+"""The n-DOF sampled-data engine: per control period k, in the order of the block diagram (DESIGN.md)
+
+    sense (q_m, v_m, f_h, q_s, v_s, f_s at t_k, inputs of the last period still held)
+      -> master control (per-joint DOB + force reflection, eqs. 28-34)
+      -> slave control (task-space ASMC, eqs. 16-25, on its nominal model)
+      -> hold u_m, tau_s -> integrate both plants over [t_k, t_k + T] by RK4 substeps -> log
+
+A Python loop over Pinocchio calls; the per-link hydrodynamics is one compiled pass (arm.py).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import ConfigError, SimulationDiverged
+from ..signals import f_op_star
+from ..trajectory import Trajectory
+from .arm import Arm, Fluid, load_arm, solve_kernel
+from .config import NdofConfig
+from .controller import ASMC, JointDOB
+
+__all__ = ["Setup", "simulate_config", "compute_metrics"]
+
+
+class Setup:
+    """Everything a run needs, built once from a config: truth plants, nominal models, controllers."""
+
+    def __init__(self, cfg: NdofConfig):
+        self.cfg = cfg
+        sl, ma, env = cfg.slave, cfg.master, cfg.environment
+        s_folder = cfg.arm.slave_dir or cfg.arm.slave
+        m_folder = cfg.arm.master_dir or cfg.arm.master
+        self.slave = load_arm(s_folder, payload=sl.payload, v_eps=sl.v_eps)        # truth
+        self.slave_nom = load_arm(s_folder, v_eps=sl.v_eps)                       # the ASMC's own model
+        self.master = load_arm(m_folder, v_eps=ma.v_eps)                          # truth
+        self.master_nom = load_arm(m_folder, v_eps=ma.v_eps)                      # the DOB's model
+        n = self.slave.n
+        cfg.check_dof(n, self.master.n)
+        self.n = n
+        self.q_s0 = self.slave.q0.copy()
+        self.q_m0 = self.master.q0.copy()
+        self.x_s0 = self.slave.task(self.q_s0, np.zeros(n))[0]
+        self.x_m0 = self.master.task(self.q_m0, np.zeros(n))[0]
+        nrm = np.array(env.normal, float)
+        self.normal = nrm / np.linalg.norm(nrm) if np.linalg.norm(nrm) > 0 else nrm
+        self.p_wall = self.x_s0 + env.distance * self.normal
+        self.asmc = ASMC(self.slave_nom, cfg.asmc, cfg.sim.T, self.normal, self.x_s0)
+        H0 = self.master_nom.mass_matrix(self.q_m0)
+        m_n = cfg.dob.m_n_scale * np.diag(H0)
+        self.dob = JointDOB(m_n, self.master_nom.damping, cfg.dob, cfg.sim.T, ma.reflection, self.q_m0)
+        self.m_n = m_n
+        op = cfg.operator
+        self._op = [SimpleNamespace(f_op_variant=op.f_op_variant if op.f_op_variant != "zero" else "literal",
+                                    f_op_amp1=op.f_op_amp1[i], f_op_amp2=op.f_op_amp2[i]) for i in range(n)]
+        self._op_zero = op.f_op_variant == "zero"
+        self._dt_tab = 0.5 * cfg.sim.T / cfg.sim.substeps
+        grid = np.arange(int(round(cfg.sim.t_final / self._dt_tab)) + 3) * self._dt_tab
+        self._tab = np.column_stack([f_op_star(grid, o) for o in self._op])
+
+    # -- time-only signals ------------------------------------------------------------------------
+    def f_op(self, t: float) -> np.ndarray:
+        """Operator intention force per master axis [N]: the Sec. 6 profile, per-axis amplitudes.
+
+        Read from a table on the half-substep grid (every time RK4 evaluates the plant), computed once
+        and vectorised like the 1-DOF engine's; other times are computed directly."""
+        if self._op_zero:
+            return np.zeros(self.n)
+        j = t / self._dt_tab
+        i = int(round(j))
+        if abs(j - i) < 1e-6 and 0 <= i < self._tab.shape[0]:
+            return self._tab[i]
+        return np.array([float(f_op_star(t, o)) for o in self._op])
+
+    def fluid(self, t: float) -> Fluid:
+        """Truth hydrodynamic modifiers at t (SlaveParams): s_A(t) like the paper's m_ad(t); current(t)."""
+        sl = self.cfg.slave
+        s_A = sl.added_mass_scale + sl.added_mass_var * 0.5 * (1.0 - math.cos(2 * math.pi * sl.added_mass_freq * t))
+        k = 1.0 + sl.current_var * math.sin(2 * math.pi * sl.current_freq * t)
+        return Fluid(s_A=s_A, s_B=sl.buoyancy_scale, s_D=sl.drag_scale, s_F=sl.friction_scale,
+                     v_c=tuple(k * c for c in sl.current))
+
+    # -- plants -----------------------------------------------------------------------------------
+    def master_accel(self, t, q, v, u_m):
+        """Master + hand as one body (MODEL.md), joint space; returns (a_m, f_h, x_m, xd_m, xdd_m, J_m)."""
+        op, arm = self.cfg.operator, self.master
+        x, J, jdv = arm.task(q, v)
+        xd = J @ v
+        f_ext = self.f_op(t) - op.b_op * xd - op.k_op * (x - self.x_m0) - op.m_op * jdv
+        H = arm.mass_matrix(q) + op.m_op * (J.T @ J)
+        b = arm.inverse_dynamics(q, v, np.zeros(self.n), Fluid(s_F=self.cfg.master.friction_scale))
+        a = solve_kernel(H, u_m + J.T @ f_ext - b)
+        xdd = J @ a + jdv
+        f_h = f_ext + op.m_op * jdv - op.m_op * xdd       # = f_op* - (m_op xdd + b_op xd + k_op dx)
+        return a, f_h, x, xd, xdd, J
+
+    def contact(self, x, xd):
+        """Spring-damper part of eq. (2) along the normal, unilateral: (f_n, in_contact)."""
+        env = self.cfg.environment
+        if not env.enabled:
+            return 0.0, False
+        delta = float(self.normal @ (x - self.p_wall))
+        if delta <= 0.0:
+            return 0.0, False
+        f = env.b_e * float(self.normal @ xd) + env.k_e * delta
+        return (f, True) if f > 0.0 else (0.0, False)
+
+    def slave_accel(self, t, q, v, tau, fluid=None):
+        """Eq. (1) with eq. (2): a_s and the contact force f_s (task, (n,))."""
+        arm, env = self.slave, self.cfg.environment
+        fluid = fluid or self.fluid(t)
+        x, J, jdv = arm.task(q, v)
+        xd = J @ v
+        f_n, on = self.contact(x, xd)
+        H = arm.mass_matrix(q, fluid.s_A)
+        b = arm.inverse_dynamics(q, v, np.zeros(self.n), fluid)
+        nrm = self.normal
+        if on and env.m_e > 0.0:
+            jn = J.T @ nrm        # the object's mass moves with the tool along the normal while in contact
+            H = H + env.m_e * np.outer(jn, jn)
+            b = b + jn * (env.m_e * float(nrm @ jdv))
+        a = solve_kernel(H, tau - b - (J.T @ nrm) * f_n)
+        if on and env.m_e > 0.0:
+            f_n = f_n + env.m_e * float(nrm @ (J @ a + jdv))
+        return a, nrm * f_n, x, xd, J
+
+
+def _rk4(f, y, t, h):
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * h, y + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, y + 0.5 * h * k2)
+    k4 = f(t + h, y + h * k3)
+    return y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _names(n):
+    per = ["x_m", "x_d", "x_s", "f_op", "f_h", "f_s", "f_r", "tau_m", "u_m", "d_hat", "tau_s", "q_m", "q_s",
+           "v_m", "v_s", "e", "phi"]
+    names = [f"{p}_{i}" for p in per for i in range(n)]
+    names += ["eta_hat_0", "eta_hat_1", "eta_hat_2", "m_e_hat", "b_e_hat", "k_e_hat", "s_A", "sigma_min_J"]
+    return names
+
+
+def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None = None) -> Trajectory:
+    """Run one n-DOF scenario; a :class:`~uwteleop.trajectory.Trajectory` with per-axis signals.
+
+    Raises SimulationDiverged (with the samples so far) if a state, input or estimate leaves the finite,
+    plausible range (``sim.state_limit``).
+    """
+    wall0 = time.perf_counter()
+    S = setup or Setup(cfg)
+    n, T, sub = S.n, cfg.sim.T, cfg.sim.substeps
+    N = int(round(cfg.sim.t_final / T))
+    h = T / sub
+    names = _names(n)
+    log = np.full((N + 1, len(names)), np.nan)
+    t_log = np.arange(N + 1) * T
+    y = np.concatenate([S.q_m0, np.zeros(n), S.q_s0, np.zeros(n)])
+    u_m = np.zeros(n)
+    tau_s = np.zeros(n)
+    st = S.asmc.initial_state(S.q_s0, np.zeros(n))
+    k_pos, k_f = cfg.master.k_pos, cfg.master.k_force
+    exact = cfg.asmc.a_m_source == "exact"
+    aa = math.exp(-cfg.asmc.lambda_a * T)
+    v_mf = np.zeros(n)
+    env_sl = S.asmc.reg.groups["environment"]
+    limit = cfg.sim.state_limit
+
+    def deriv(t, y):
+        q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
+        a_m = S.master_accel(t, q_m, v_m, u_m)[0]
+        a_s = S.slave_accel(t, q_s, v_s, tau_s)[0]
+        return np.concatenate([v_m, a_m, v_s, a_s])
+
+    def fail(k, signal, value):
+        traj = _trajectory(cfg, name, t_log[:k], log[:k], names, time.perf_counter() - wall0, S)
+        traj.diverged = dict(t=float(t_log[k]), signal=signal, value=float(value))
+        traj.metrics["diverged"] = True
+        raise SimulationDiverged(float(t_log[k]), signal, float(value), traj)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        for k in range(N + 1):
+            t = k * T
+            q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
+            fl = S.fluid(t)
+            # -- sense: hand force and master acceleration with the inputs still held ---------------
+            a_m, f_h, x_m, xd_m, xdd_m, J_m = S.master_accel(t, q_m, v_m, u_m)
+            if cfg.environment.m_e > 0.0:
+                f_s = S.slave_accel(t, q_s, v_s, tau_s, fl)[1]
+            else:
+                x_s_, J_s_, _ = S.slave.task(q_s, v_s)
+                f_n, _ = S.contact(x_s_, J_s_ @ v_s)
+                f_s = S.normal * f_n
+            # -- master: per-joint DOB + force reflection (34) ----------------------------------------
+            f_r = k_f * f_s
+            tau_m, u_new, d_hat = S.dob.step(q_m, v_m, J_m.T @ f_h, J_m.T @ f_r)
+            # -- slave: ASMC on the command x_d = x_s0 + k_pos (x_m - x_m0) ---------------------------
+            if not exact:
+                xdd_m = cfg.asmc.lambda_a * (xd_m - v_mf)
+                v_mf = aa * v_mf + (1.0 - aa) * xd_m
+            x_d = S.x_s0 + k_pos * (x_m - S.x_m0)
+            tau_new, phi, e, st = S.asmc.step(t, q_s, v_s, x_d, k_pos * xd_m, k_pos * xdd_m, f_s, st)
+            x_s = x_d + e
+            th = st["theta_hat"]
+            row = np.concatenate([x_m, x_d, x_s, S.f_op(t), f_h, f_s, f_r, tau_m, u_new, d_hat, tau_new,
+                                  q_m, q_s, v_m, v_s, e, phi, st["eta_hat"], th[env_sl][:3],
+                                  [fl.s_A, S.asmc.sigma_min]])
+            log[k] = row
+            bad = ~np.isfinite(row[:-1]) | (np.abs(row[:-1]) > limit)
+            if bad.any() or not np.all(np.isfinite(th)):
+                i = int(np.argmax(bad)) if bad.any() else None
+                fail(k, names[i] if i is not None else "theta_hat",
+                     row[i] if i is not None else float(th[~np.isfinite(th)][0]))
+            if k == N:
+                break
+            # -- hold and integrate ------------------------------------------------------------------
+            u_m, tau_s = u_new, tau_new
+            for j in range(sub):
+                y = _rk4(deriv, y, t + j * h, h)
+            if not np.all(np.isfinite(y)) or np.abs(y).max() > limit:
+                log_k = k + 1
+                fail(log_k, "q_s/v_s/q_m/v_m", float(np.nan_to_num(np.abs(y).max(), nan=np.inf)))
+    return _trajectory(cfg, name, t_log, log, names, time.perf_counter() - wall0, S)
+
+
+def _trajectory(cfg, name, t, log, names, wall, S: Setup) -> Trajectory:
+    from .. import __version__
+
+    signals = {nm: log[:, i].copy() for i, nm in enumerate(names)}
+    settings = dict(scenario=name, family="ndof", integrator="rk4", T=cfg.sim.T, substeps=cfg.sim.substeps,
+                    dob_discretisation=cfg.dob.method, version=__version__, kernel_wall_time_s=wall,
+                    n_dof=S.n, slave=str(S.slave.folder), master=str(S.master.folder),
+                    task_axes=list(S.slave.axis_names), x_s0=S.x_s0.tolist(), x_m0=S.x_m0.tolist(),
+                    wall_point=S.p_wall.tolist(), wall_normal=S.normal.tolist(), m_n=S.m_n.tolist())
+    traj = Trajectory(t=np.asarray(t).copy(), signals=signals, params=cfg.to_dict(), settings=settings)
+    traj.metrics = compute_metrics(traj, cfg, S.n)
+    return traj
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def _stack(traj, prefix, n):
+    return np.column_stack([traj[f"{prefix}_{i}"] for i in range(n)])
+
+
+def compute_metrics(traj, cfg: NdofConfig, n: int) -> dict:
+    """JSON-ready metrics: position error |x_d - x_s| and force error |f_h - f_r| (task-space norms; with
+    the workspace scaling, x_d is the master's position mapped to the slave and f_r = k_force f_s the
+    force the master reflects), RMS and max, whole run and after ``sim.t_transient``; peak |tau_s| per
+    joint and overall; contact intervals (|f_s| > 0); divergence flag."""
+    from ..metrics import contact_intervals
+
+    t = traj.t
+    ex = np.linalg.norm(_stack(traj, "x_d", n) - _stack(traj, "x_s", n), axis=1)
+    ef = np.linalg.norm(_stack(traj, "f_h", n) - _stack(traj, "f_r", n), axis=1)
+    fs = np.linalg.norm(_stack(traj, "f_s", n), axis=1)
+    tau = _stack(traj, "tau_s", n)
+    steady = t >= cfg.sim.t_transient
+    contacts = contact_intervals(t, fs) if t.size else []
+
+    def mx(x):
+        return float(np.max(np.abs(x))) if x.size else float("nan")
+
+    return dict(
+        rms_pos_error=_rms(ex), max_pos_error=mx(ex),
+        rms_pos_error_steady=_rms(ex[steady]), max_pos_error_steady=mx(ex[steady]),
+        rms_force_error=_rms(ef), max_force_error=mx(ef),
+        rms_force_error_steady=_rms(ef[steady]), max_force_error_steady=mx(ef[steady]),
+        peak_tau_s=mx(tau), peak_tau_s_per_joint=[mx(tau[:, i]) for i in range(n)],
+        peak_f_s=mx(fs), contact_intervals=contacts, n_contacts=len(contacts),
+        min_sigma_J=float(np.nanmin(traj["sigma_min_J"])) if t.size else float("nan"),
+        diverged=False,
+    )

@@ -1,0 +1,217 @@
+"""Named n-DOF scenarios, figures, and the integration object ``FAMILY`` the CLI calls.
+
+Each scenario is plain data: a base of per-arm overrides (which arms, per-axis operator input, gains
+tuned for that arm) plus the overrides of the situation (free motion, contact with a surface touching
+from t = 0, intermittent contact with a surface a few cm away, contact in an ocean current).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..trajectory import Trajectory
+from .config import NdofConfig
+
+__all__ = ["NdofScenario", "SCENARIOS", "FAMILY", "resolve", "simulate_config", "figures", "simulate"]
+
+
+# Per-arm bases (ours).  Gains: K_d sized to the arm's task-space inertia at q0 (smallest eigenvalue of
+# (J H^-1 J^T)^-1 with added mass: 0.13 kg alpha3, 1.2 kg planar2, 6 kg oberon3), a factor 3-4 inside
+# the sampled-loop limit T K_d / m < 2 (MODEL.md); k_force such that the reflected stiffness
+# k_force k_pos k_e (100 N/m) stays below the hand's k_op = 200 N/m (a stable force loop).
+ARM_BASES: dict[str, dict] = {
+    "planar2": {
+        "arm.slave": "planar2", "arm.master": "planar2_master",
+        "operator.f_op_amp1": [2.0, -1.5], "operator.f_op_amp2": [1.0, 0.5],
+        "environment.normal": [0.0, -1.0],
+        "master.k_pos": 5.0, "master.k_force": 0.02,
+        "asmc.Lambda": 40.0, "asmc.K_d": 1000.0,
+    },
+    "oberon3": {
+        "arm.slave": "oberon3", "arm.master": "phantom3",
+        "operator.f_op_amp1": [2.0, 1.0, -2.0], "operator.f_op_amp2": [1.0, 1.0, 0.5],
+        "environment.normal": [0.0, 0.0, -1.0],
+        "master.k_pos": 5.0, "master.k_force": 0.02,
+        "asmc.Lambda": 40.0, "asmc.K_d": 6000.0,
+    },
+    "alpha3": {
+        "arm.slave": "alpha3", "arm.master": "phantom3",
+        "operator.f_op_amp1": [2.0, 1.0, -2.0], "operator.f_op_amp2": [1.0, 1.0, 0.5],
+        "environment.normal": [0.0, 0.0, -1.0],
+        "master.k_pos": 1.0, "master.k_force": 0.1,
+        "asmc.Lambda": 40.0, "asmc.K_d": 80.0,
+    },
+}
+
+CURRENT = {"planar2": [0.5, 0.0, 0.0], "oberon3": [0.5, 0.2, 0.0], "alpha3": [0.3, 0.1, 0.0]}
+GAP = {"planar2": 0.04, "oberon3": 0.04, "alpha3": 0.015}
+
+
+@dataclass(frozen=True)
+class NdofScenario:
+    name: str
+    description: str
+    overrides: dict = field(default_factory=dict)
+
+    def config(self, base: NdofConfig | None = None) -> NdofConfig:
+        return (base or NdofConfig()).with_overrides(self.overrides)
+
+
+def _make() -> dict[str, NdofScenario]:
+    out = {}
+    label = {"planar2": "2-DOF planar arm (Slotine-Li two-link, vertical plane) with a 2-DOF master",
+             "oberon3": "Oberon7-like heavy 3-DOF arm with the PHANToM-like master",
+             "alpha3": "Reach-Alpha-like light 3-DOF arm with the PHANToM-like master"}
+    for arm, base in ARM_BASES.items():
+        cur = CURRENT[arm]
+        if arm == "planar2":
+            cur_ov = [cur[0], 0.0, cur[1]]
+        else:
+            cur_ov = cur
+        out[f"{arm}-free"] = NdofScenario(
+            f"{arm}-free", f"{label[arm]}: free motion in still water (Fig. 4 in n-DOF).",
+            {**base, "environment.enabled": False})
+        out[f"{arm}-contact"] = NdofScenario(
+            f"{arm}-contact", f"{label[arm]}: continuous contact, a soft surface (Z_e = 50 + 1000/s) "
+            "under the tool from t = 0, the operator pressing down (Fig. 5 in n-DOF).",
+            {**base, "environment.enabled": True, "environment.distance": 0.0})
+        out[f"{arm}-intermittent"] = NdofScenario(
+            f"{arm}-intermittent", f"{label[arm]}: intermittent contact, the surface {GAP[arm] * 100:g} cm "
+            "below the tool's start, met and left (Fig. 6 in n-DOF).",
+            {**base, "environment.enabled": True, "environment.distance": GAP[arm]})
+        out[f"{arm}-current"] = NdofScenario(
+            f"{arm}-current", f"{label[arm]}: continuous contact in an ocean current of "
+            f"{np.linalg.norm(cur):.2g} m/s varying by 30 % at 0.5 Hz (drag on the relative velocity).",
+            {**base, "environment.enabled": True, "environment.distance": 0.0, "slave.current": cur_ov,
+             "slave.current_var": 0.3, "slave.current_freq": 0.5})
+    return out
+
+
+SCENARIOS: dict[str, NdofScenario] = _make()
+
+
+def resolve(name: str, config_file: str | None = None, overrides: dict | None = None) -> NdofConfig:
+    """The fully resolved config of a scenario: defaults <- scenario <- TOML file <- overrides."""
+    if name not in SCENARIOS:
+        raise ConfigError(f"unknown n-DOF scenario {name!r}; known: {', '.join(SCENARIOS)}")
+    cfg = SCENARIOS[name].config()
+    if config_file is not None:
+        cfg = NdofConfig.from_toml(config_file, base=cfg)
+    if overrides:
+        cfg = cfg.with_overrides(overrides)
+    return cfg
+
+
+def simulate_config(cfg: NdofConfig, name: str = "custom") -> Trajectory:
+    """Run a resolved config (see :func:`uwteleop.ndof.engine.simulate_config`)."""
+    from .engine import simulate_config as _run
+
+    return _run(cfg, name)
+
+
+def simulate(name: str, **overrides) -> Trajectory:
+    """``uwteleop.ndof.simulate("oberon3-contact", **{"asmc.K_d": 2000})`` (or ``asmc__K_d=2000``)."""
+    return simulate_config(resolve(name, overrides=overrides), name)
+
+
+def _per_axis(traj, prefix):
+    n = int(traj.settings.get("n_dof", 0)) or sum(1 for k in traj.signals if k.startswith(prefix + "_"))
+    return np.column_stack([traj[f"{prefix}_{i}"] for i in range(n)])
+
+
+def figures(traj: Trajectory) -> dict:
+    """Figures of a run (Agg, :class:`matplotlib.figure.Figure`): task-space paths of master command and
+    slave, forces, joint torques."""
+    from matplotlib.figure import Figure
+
+    t = traj.t
+    axes_names = traj.settings.get("task_axes") or [str(i) for i in range(_per_axis(traj, "x_s").shape[1])]
+    xd, xs = _per_axis(traj, "x_d"), _per_axis(traj, "x_s")
+    fh, fr, fs = _per_axis(traj, "f_h"), _per_axis(traj, "f_r"), _per_axis(traj, "f_s")
+    ts, tm = _per_axis(traj, "tau_s"), _per_axis(traj, "tau_m")
+    n = xs.shape[1]
+    figs = {}
+
+    fig = Figure(figsize=(10, 3 + 2 * n))
+    gs = fig.add_gridspec(n, 2)
+    for i in range(n):
+        ax = fig.add_subplot(gs[i, 0])
+        ax.plot(t, xd[:, i], label="x_d (master, scaled)")
+        ax.plot(t, xs[:, i], "--", label="x_s (slave)")
+        ax.set_ylabel(f"{axes_names[i]} [m]")
+        if i == 0:
+            ax.legend(loc="best", fontsize="small")
+            ax.set_title("task-space positions")
+    ax.set_xlabel("t [s]")
+    ax = fig.add_subplot(gs[:, 1])
+    i, j = (0, n - 1)
+    ax.plot(xd[:, i], xd[:, j], label="master command x_d")
+    ax.plot(xs[:, i], xs[:, j], "--", label="slave x_s")
+    wp, wn = traj.settings.get("wall_point"), traj.settings.get("wall_normal")
+    if traj.params.get("environment", {}).get("enabled") and wp is not None:
+        wp, wn = np.array(wp), np.array(wn)
+        tang = np.array([-wn[j], wn[i]])
+        c = np.array([wp[i], wp[j]])
+        span = max(np.ptp(xs[:, i]), np.ptp(xs[:, j]), 0.05)
+        ax.plot([c[0] - span * tang[0], c[0] + span * tang[0]], [c[1] - span * tang[1], c[1] + span * tang[1]],
+                "k-", lw=2, label="surface")
+    ax.set_xlabel(f"{axes_names[i]} [m]")
+    ax.set_ylabel(f"{axes_names[j]} [m]")
+    ax.set_title("path")
+    ax.legend(loc="best", fontsize="small")
+    ax.set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    figs["paths"] = fig
+
+    fig = Figure(figsize=(8, 2 + 2 * n))
+    axs = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for i in range(n):
+        axs[i].plot(t, fh[:, i], label="f_h (hand on master)")
+        axs[i].plot(t, fr[:, i], "--", label="f_r = k_force f_s (reflected)")
+        axs[i].plot(t, fs[:, i], ":", label="f_s (slave on object)")
+        axs[i].set_ylabel(f"{axes_names[i]} [N]")
+    axs[0].legend(loc="best", fontsize="small")
+    axs[0].set_title("forces")
+    axs[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    figs["forces"] = fig
+
+    fig = Figure(figsize=(8, 5))
+    a1, a2 = fig.subplots(2, 1, sharex=True)
+    for i in range(ts.shape[1]):
+        a1.plot(t, ts[:, i], label=f"tau_s_{i}")
+        a2.plot(t, tm[:, i], label=f"tau_m_{i}")
+    a1.set_ylabel("slave [N m]")
+    a2.set_ylabel("master [N m]")
+    a1.set_title("joint torques")
+    a1.legend(loc="best", fontsize="small")
+    a2.legend(loc="best", fontsize="small")
+    a2.set_xlabel("t [s]")
+    fig.tight_layout()
+    figs["torques"] = fig
+    return figs
+
+
+class _Family:
+    """The n-DOF family as the CLI sees it: ``scenarios``, ``resolve``, ``simulate_config``, ``figures``."""
+
+    name = "ndof"
+
+    @property
+    def scenarios(self) -> dict[str, str]:
+        return {k: s.description for k, s in SCENARIOS.items()}
+
+    def resolve(self, name: str, config_file: str | None = None, overrides: dict | None = None) -> NdofConfig:
+        return resolve(name, config_file, overrides)
+
+    def simulate_config(self, cfg: NdofConfig, name: str) -> Trajectory:
+        return simulate_config(cfg, name)
+
+    def figures(self, traj: Trajectory) -> dict:
+        return figures(traj)
+
+
+FAMILY = _Family()
