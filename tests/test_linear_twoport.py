@@ -204,3 +204,38 @@ def test_bad_input_names_what_is_wrong():
         architecture("paper", eq41="printed")
     with pytest.raises(ConfigError, match="estimates"):
         architecture("paper", which_estimates="sometimes")
+
+
+def test_closed_loop_poles_are_the_roots_of_the_characteristic_polynomial():
+    """Independent derivation with sympy: for position-position with PD-position controllers, a
+    mass-damper-spring hand and object, s^2 det([[Z_cm + Z_h, C4], [-C1, Z_cs + Z_e]]) is the
+    characteristic polynomial of the closed loop (one s per spring/integral pair); its roots are the
+    poles that :func:`closed_loop` reports."""
+    x = sp.symbols("s")
+    Zm, Zs = 2 * x + sp.Rational(1, 5), 3 * x + 1
+    Cm, Cs = 50 + 400 / x, 100 + 7000 / x
+    Zh, Ze = x + 50 + 2000 / x, sp.Rational(1, 2) * x + 5 + 30000 / x
+    det = (Zm + Cm + Zh) * (Zs + Cs + Ze) - (-Cm) * (-Cs)
+    poly = sp.Poly(sp.expand(sp.cancel(det * x**2)), x)
+    roots = np.roots([float(c) for c in poly.all_coeffs()])
+    cl = closed_loop(position_position(Z_M, Z_S, C_M, C_S), impedance(1, 50, 2000), impedance(0.5, 5, 3e4))
+    assert len(cl.poles) == len(roots) == 4
+    for r in roots:
+        assert np.min(np.abs(cl.poles - r)) < 1e-6 * abs(r)
+    assert cl.stable == bool(np.all(roots.real < 0))
+
+
+def test_transparency_error_band_and_channel_replacement():
+    arch = position_force(Z_M, Z_S, C_S)
+    Z_e = impedance(0, 50, 1000)
+    te = transparency_error(arch, Z_e, W, band=10.0)
+    assert te["max_rel_error_band"] == pytest.approx(te["rel_error"][W <= 10.0].max())
+    assert te["max_rel_error_band"] < te["max_rel_error"]
+    # replacing channels gives a new, validated architecture; the original is untouched (frozen)
+    fc = arch.with_channels(C1=Z_S + C_S, C3=1.0, C4=-(Z_M + 0.0), name="mine")
+    assert transparency_error(fc, Z_e, W)["max_rel_error"] < 1e-9
+    assert np.allclose(_r(arch.C3), 0.0)
+    with pytest.raises(ConfigError, match="unknown channel"):
+        arch.with_channels(C7=1.0)
+    with pytest.raises(ConfigError, match=r"mine\.C3.*proper"):
+        arch.with_channels(C3=s, name="mine")
