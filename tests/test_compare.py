@@ -44,7 +44,8 @@ def test_table_shape_and_files(comp, tmp_path):
     assert len(comp.rows) == 3 * 3 * 2
     assert all(set(TABLE_COLUMNS) <= set(r) for r in comp.rows)
     written = write_comparison(comp, tmp_path)
-    assert {"comparison.csv", "comparison.md", "overlay_free_dob.png", "masters_contact_asmc.png"} <= set(written)
+    expected = {"comparison.csv", "comparison.md", "overlay_free_dob.png", "masters_contact_asmc.png"}
+    assert expected <= set(written)
     rows = list(csv.DictReader(io.StringIO((tmp_path / "comparison.csv").read_text())))
     assert len(rows) == len(comp.rows) and tuple(rows[0]) == TABLE_COLUMNS
     r = comp.row("contact", "asmc", "dob")

@@ -50,7 +50,7 @@ def test_hybrid_matrix_equals_sympy_derivation():
     derived = [[sp.diff(f_h_expr, v_h), sp.diff(f_h_expr, f_e)],
                [sp.diff(minus_v_s, v_h), sp.diff(minus_v_s, f_e)]]
     ours = hybrid_expressions(Zm + Cm, Zs + Cs, C1, C2, C3, C4, C5, C6)
-    for (i, j), h in zip([(0, 0), (0, 1), (1, 0), (1, 1)], ours):
+    for (i, j), h in zip([(0, 0), (0, 1), (1, 0), (1, 1)], ours, strict=False):
         assert sp.simplify(derived[i][j] - h) == 0, f"h{i + 1}{j + 1}"
     # the relation is linear: no constant terms left
     assert sp.simplify(f_h_expr - derived[0][0] * v_h - derived[0][1] * f_e) == 0
@@ -91,7 +91,7 @@ def test_four_channel_is_perfectly_transparent(C5, C6):
     Z_t = Z_e for every environment."""
     arch = four_channel(Z_M, Z_S, C_M, C_S, C5=C5, C6=C6)
     H = arch.hybrid()
-    for h, ref in zip((H.h11, H.h12, H.h21, H.h22), (0.0, 1.0, -1.0, 0.0)):
+    for h, ref in zip((H.h11, H.h12, H.h21, H.h22), (0.0, 1.0, -1.0, 0.0), strict=False):
         assert np.allclose(_r(h), ref, atol=1e-9)
     for Z_e in (impedance(0, 50, 1000), impedance(0.5, 0, 1e5), impedance(0, 5, 0), impedance(3, 1, 10)):
         _, Zt = transmitted_impedance(arch, Z_e, W)

@@ -95,7 +95,7 @@ def _csv(columns: dict) -> str:
     wr = csv.writer(buf, lineterminator="\n")
     names = list(columns)
     wr.writerow(names)
-    for row in zip(*columns.values()):
+    for row in zip(*columns.values(), strict=False):
         wr.writerow([f"{v:.10g}" for v in row])
     return buf.getvalue()
 
@@ -245,7 +245,8 @@ def run_analyze(args) -> int:
     lines = []
     if "dob" in topics:
         r = analyze_dob(cfg, w, out)
-        lines.append(f"dob: Q bandwidth {r['Q_bandwidth_rad_s']} rad/s, G_hq(0) = {r['dc_gain']['G_hq']:.6g} m/N")
+        lines.append(f"dob: Q bandwidth {r['Q_bandwidth_rad_s']} rad/s, "
+                     f"G_hq(0) = {r['dc_gain']['G_hq']:.6g} m/N")
     if "transparency" in topics:
         r = analyze_transparency(cfg, args.architecture, w, out)
         for n, a in r["architectures"].items():
@@ -255,7 +256,8 @@ def run_analyze(args) -> int:
     if "stability" in topics:
         r = analyze_stability(cfg, args.architecture, w, out)
         for n, a in r.items():
-            lines.append(f"stability {n}: absolutely stable {a['absolutely_stable']} (margin {a['margin']:.3g}), "
+            lines.append(f"stability {n}: absolutely stable {a['absolutely_stable']} "
+                         f"(margin {a['margin']:.3g}), "
                          f"closed loop with this operator/environment stable {a['closed_loop_stable']}")
     lines.append(f"wrote {out}")
     print("\n".join(lines))

@@ -498,7 +498,7 @@ def _simo_realisation(entries):
     k = int(np.argmax([d.size for d in dens]))
     p = dens[k]
     nums = []
-    for G, d in zip(entries, dens):
+    for G, d in zip(entries, dens, strict=False):
         q, r = np.polydiv(p, d)
         if np.max(np.abs(r), initial=0.0) > 1e-8 * np.max(np.abs(p)):
             raise ConfigError("closed loop: the entries of a column do not share one denominator; "
