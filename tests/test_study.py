@@ -219,3 +219,20 @@ def test_unreachable_scheduler_fails_fast():
         sweep("free", {"asmc.K_d": [100.0]}, overrides=T_SHORT, scheduler="tcp://127.0.0.1:9",
               timeout=1.0)
     assert time.perf_counter() - t0 < 30       # a clear error, not a hang
+
+
+def test_run_configs_equal_with_overrides():
+    """The study builds run configs section by section; they equal Config.with_overrides."""
+    from uwteleop.study import _config_for, _overrides, _python
+
+    base = get_scenario("intermittent").config()
+    rows = [{"asmc.K_d": 80.0, "asmc.Gamma[2]": 900.0, "asmc.Gamma[0]": 3.0, "slave.disturbance": "damping"},
+            {"sim.seed": np.int64(5), "sim.noise_x": np.float64(1e-4), "environment.enabled": np.bool_(False)},
+            {"dob.tau_c": 0.004}]
+    for row in rows:
+        plain = {k: _python(v) for k, v in row.items()}
+        assert _config_for(base, row) == base.with_overrides(_overrides(base, plain))
+    with pytest.raises(uwteleop.ConfigError, match="asmc.K_d"):
+        _config_for(base, {"asmc.K_d": -3.0})
+    with pytest.raises(uwteleop.ConfigError, match="dob.tau_c"):
+        _config_for(base, {"dob.tau_c": 0.001})

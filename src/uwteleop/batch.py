@@ -58,9 +58,12 @@ def n_samples_of(cfg: Config) -> int:
     return int(round(cfg.sim.t_final / cfg.sim.T))
 
 
+_SIGNAL_FIELDS = tuple(tuple(k.split(".")) for k in SIGNAL_KEYS)
+
+
 def signal_group_key(cfg: Config) -> tuple:
     """Members with equal keys share one signal table."""
-    return tuple(cfg.get(k) for k in SIGNAL_KEYS)
+    return tuple(getattr(getattr(cfg, s), f) for s, f in _SIGNAL_FIELDS)
 
 
 @njit(parallel=True, cache=True)

@@ -40,6 +40,8 @@ The Dataset (saved as NetCDF, engine h5netcdf; :func:`load_study`):
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import functools
 import hashlib
 import io
 import itertools
@@ -117,6 +119,11 @@ def _parse_key(key: str) -> tuple[str, int | None]:
     """``"asmc.K_d"`` -> ("asmc.K_d", None); ``"asmc.Gamma[2]"`` -> ("asmc.Gamma", 2)."""
     if not isinstance(key, str):
         raise ConfigError(f"a study key must be 'section.key', got {key!r}")
+    return _parse_str_key(key)
+
+
+@functools.lru_cache(maxsize=1024)
+def _parse_str_key(key: str) -> tuple[str, int | None]:
     comp = None
     name = key
     if key.endswith("]") and "[" in key:
@@ -165,9 +172,23 @@ def _python(v):
 
 
 def _config_for(base: Config, row: Mapping[str, Any]) -> Config:
+    """``base`` with the values of one run; equal to ``base.with_overrides(...)`` (tested), but only
+    the sections that change are rebuilt and validated (a study builds thousands of these)."""
+    by_section: dict[str, dict] = {}
+    for key, value in row.items():
+        dotted, comp = _parse_key(key)
+        section, name = dotted.split(".")
+        fields = by_section.setdefault(section, {})
+        value = _python(value)
+        if comp is not None:
+            arr = list(fields.get(name, getattr(getattr(base, section), name)))
+            arr[comp] = value
+            value = arr
+        fields[name] = value
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the boundary-layer warning: the study reports chattering
-        return base.with_overrides(_overrides(base, {k: _python(v) for k, v in row.items()}))
+        return dataclasses.replace(base, **{s: dataclasses.replace(getattr(base, s), **f)
+                                            for s, f in by_section.items()})
 
 
 def _check_values(base: Config, key: str, values: Sequence) -> None:
