@@ -24,6 +24,7 @@ from uwteleop.linear import (
     position_force,
     position_position,
     transmitted_impedance,
+    transmitted_impedance_response,
     transparency_error,
     z_width,
 )
@@ -94,7 +95,7 @@ def test_four_channel_is_perfectly_transparent(C5, C6):
     for h, ref in zip((H.h11, H.h12, H.h21, H.h22), (0.0, 1.0, -1.0, 0.0), strict=False):
         assert np.allclose(_r(h), ref, atol=1e-9)
     for Z_e in (impedance(0, 50, 1000), impedance(0.5, 0, 1e5), impedance(0, 5, 0), impedance(3, 1, 10)):
-        _, Zt = transmitted_impedance(arch, Z_e, W)
+        _, Zt = transmitted_impedance_response(arch, Z_e, W)
         assert np.allclose(Zt, _r(Z_e), rtol=1e-9)
         assert transparency_error(arch, Z_e, W)["max_rel_error"] < 1e-9
     assert z_width(arch, W).width == float("inf")
@@ -104,8 +105,8 @@ def test_transmitted_impedance_limits_and_z_width():
     """Z_t(Z_e = 0) = h11 (free space) and Z_t(Z_e -> inf) = h11 - h12 h21 / h22 (rigid wall)."""
     arch = position_position(Z_M, Z_S, C_M, C_S)
     (h11, h12), (h21, h22) = hybrid_matrix(arch)(W)
-    _, free = transmitted_impedance(arch, 0.0, W)
-    _, wall = transmitted_impedance(arch, impedance(0, 0, 1e12), W)
+    _, free = transmitted_impedance_response(arch, 0.0, W)
+    _, wall = transmitted_impedance_response(arch, impedance(0, 0, 1e12), W)
     zw = z_width(arch, W)
     assert np.allclose(free, h11, rtol=1e-9) and np.allclose(zw.Z_t_min, h11, rtol=1e-9)
     assert np.allclose(wall, h11 - h12 * h21 / h22, rtol=1e-4)
@@ -114,7 +115,7 @@ def test_transmitted_impedance_limits_and_z_width():
     assert zw.width == pytest.approx(np.trapezoid(gap, np.log10(W)))
     # Z_t of a TF environment as a TF agrees with the grid evaluation
     Zt = transmitted_impedance(arch, impedance(0, 50, 1000))
-    assert np.allclose(_r(Zt), transmitted_impedance(arch, impedance(0, 50, 1000), W)[1], rtol=1e-6)
+    assert np.allclose(_r(Zt), transmitted_impedance_response(arch, impedance(0, 50, 1000), W)[1], rtol=1e-6)
 
 
 def _passive_pairs(n, seed):

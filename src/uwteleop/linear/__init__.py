@@ -30,7 +30,8 @@ _SOURCES = {
     "twoport": ("Architecture", "ClosedLoop", "HybridMatrix", "Llewellyn", "ZWidth", "as_tf",
                 "closed_loop", "force_position", "four_channel", "frequency_grid", "hybrid_expressions",
                 "hybrid_matrix", "impedance", "llewellyn", "position_force", "position_position",
-                "transmitted_impedance", "transmitted_impedance_expr", "transparency_error", "z_width"),
+                "transmitted_impedance", "transmitted_impedance_expr", "transmitted_impedance_response",
+                "transparency_error", "z_width"),
 }
 _WHERE = {name: mod for mod, names in _SOURCES.items() for name in names}
 __all__ = [n for names in _SOURCES.values() for n in names]

@@ -47,7 +47,8 @@ from ..errors import ConfigError
 __all__ = [
     "s", "as_tf", "impedance", "Architecture", "position_position", "position_force", "force_position",
     "four_channel", "hybrid_expressions", "transmitted_impedance_expr", "HybridMatrix",
-    "hybrid_matrix", "frequency_grid", "transmitted_impedance", "transparency_error", "ZWidth",
+    "hybrid_matrix", "frequency_grid", "transmitted_impedance", "transmitted_impedance_response",
+    "transparency_error", "ZWidth",
     "z_width", "Llewellyn", "llewellyn", "ClosedLoop", "closed_loop",
 ]
 
@@ -309,18 +310,25 @@ def _hybrid_response(arch: Architecture, w: np.ndarray):
     return hybrid_expressions(**_arch_args(arch, w))
 
 
-def transmitted_impedance(arch: Architecture, Z_e, w=None):
-    """Z_t(j w) for an environment Z_e (TF, number, or an array of responses on w).
+def transmitted_impedance(arch: Architecture, Z_e) -> ct.TransferFunction:
+    """Z_t(s) = (h11 + (h11 h22 - h12 h21) Z_e) / (1 + h22 Z_e) for an environment Z_e (TF or number),
+    minimal-realised.  On a frequency grid use :func:`transmitted_impedance_response`."""
+    h = hybrid_matrix(arch)
+    Z_e = as_tf(Z_e, "Z_e", -1)
+    return clean(transmitted_impedance_expr(h.h11, h.h12, h.h21, h.h22, Z_e))
 
-    Returns (w, Z_t) with Z_t a complex array; with w None the TF Z_t(s) is returned instead (cleaned).
-    """
-    if w is None and not isinstance(Z_e, np.ndarray):
-        h = hybrid_matrix(arch)
-        Z_e = as_tf(Z_e, "Z_e", -1)
-        return clean(transmitted_impedance_expr(h.h11, h.h12, h.h21, h.h22, Z_e))
+
+def transmitted_impedance_response(arch: Architecture, Z_e, w=None) -> tuple[np.ndarray, np.ndarray]:
+    """(w, Z_t(j w)) on a grid w [rad/s] (default :func:`frequency_grid`); Z_e a TF, a number, or its
+    complex response on w (an array of the same length)."""
     w = frequency_grid(w)
     h = _hybrid_response(arch, w)
-    Ze = Z_e if isinstance(Z_e, np.ndarray) else np.asarray(as_tf(Z_e, "Z_e", -1)(1j * w), complex)
+    if isinstance(Z_e, np.ndarray):
+        Ze = np.asarray(Z_e, dtype=complex)
+        if Ze.shape != w.shape:
+            raise ConfigError(f"Z_e response: shape {Ze.shape} must match the grid's {w.shape}")
+    else:
+        Ze = np.asarray(as_tf(Z_e, "Z_e", -1)(1j * w), complex)
     return w, transmitted_impedance_expr(*h, Ze)
 
 
@@ -334,7 +342,7 @@ def transparency_error(arch: Architecture, Z_e, w=None, band: float = 10.0) -> d
     w = frequency_grid(w)
     Ze_tf = as_tf(Z_e, "Z_e", -1)
     Ze = np.asarray(Ze_tf(1j * w), complex)
-    _, Zt = transmitted_impedance(arch, Ze, w)
+    _, Zt = transmitted_impedance_response(arch, Ze, w)
     err = np.abs(Zt - Ze)
     mag = np.abs(Ze)
     rel = np.where(mag > 0, err / np.where(mag > 0, mag, 1.0), err)
