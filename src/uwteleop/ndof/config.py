@@ -171,7 +171,7 @@ class ASMCParams(_Section):
     Omega: tuple = P((20.0, 0.0, 0.0), "", "switching-gain learning rates (ours)", ge=0.0, length=3)
     eta_hat0: tuple = P((0.0, 0.0, 0.0), "", "initial switching gains (ours)", ge=0.0, length=3)
     eps: float = P(0.02, "m/s", "boundary layer of sat(phi/eps) and dead zone of eta (ours)", gt=0.0)
-    composite: bool = P(False, "", "use the prediction-error term W^T E_w of eq. (20)")
+    composite: bool = P(True, "", "use the prediction-error term W^T E_w of eq. (20) (paper)")
     lambda_f: float = P(100.0, "rad/s", "filter bandwidth of W and tau_f, eqs. (24)-(25) (paper)", gt=0.0)
     a_m_source: str = P("exact", "", "master acceleration in the reference (ours)",
                         choices=("exact", "filtered"))

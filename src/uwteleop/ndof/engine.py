@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -182,49 +181,47 @@ def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None =
         traj.metrics["diverged"] = True
         raise SimulationDiverged(float(t_log[k]), signal, float(value), traj)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        for k in range(N + 1):
-            t = k * T
-            q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
-            fl = S.fluid(t)
-            # -- sense: hand force and master acceleration with the inputs still held ---------------
-            a_m, f_h, x_m, xd_m, xdd_m, J_m = S.master_accel(t, q_m, v_m, u_m)
-            if cfg.environment.m_e > 0.0:
-                f_s = S.slave_accel(t, q_s, v_s, tau_s, fl)[1]
-            else:
-                x_s_, J_s_, _ = S.slave.task(q_s, v_s)
-                f_n, _ = S.contact(x_s_, J_s_ @ v_s)
-                f_s = S.normal * f_n
-            # -- master: per-joint DOB + force reflection (34) ----------------------------------------
-            f_r = k_f * f_s
-            tau_m, u_new, d_hat = S.dob.step(q_m, v_m, J_m.T @ f_h, J_m.T @ f_r)
-            # -- slave: ASMC on the command x_d = x_s0 + k_pos (x_m - x_m0) ---------------------------
-            if not exact:
-                xdd_m = cfg.asmc.lambda_a * (xd_m - v_mf)
-                v_mf = aa * v_mf + (1.0 - aa) * xd_m
-            x_d = S.x_s0 + k_pos * (x_m - S.x_m0)
-            tau_new, phi, e, st = S.asmc.step(t, q_s, v_s, x_d, k_pos * xd_m, k_pos * xdd_m, f_s, st)
-            x_s = x_d + e
-            th = st["theta_hat"]
-            row = np.concatenate([x_m, x_d, x_s, S.f_op(t), f_h, f_s, f_r, tau_m, u_new, d_hat, tau_new,
-                                  q_m, q_s, v_m, v_s, e, phi, st["eta_hat"], th[env_sl][:3],
-                                  [fl.s_A, S.asmc.sigma_min]])
-            log[k] = row
-            bad = ~np.isfinite(row[:-1]) | (np.abs(row[:-1]) > limit)
-            if bad.any() or not np.all(np.isfinite(th)):
-                i = int(np.argmax(bad)) if bad.any() else None
-                fail(k, names[i] if i is not None else "theta_hat",
-                     row[i] if i is not None else float(th[~np.isfinite(th)][0]))
-            if k == N:
-                break
-            # -- hold and integrate ------------------------------------------------------------------
-            u_m, tau_s = u_new, tau_new
-            for j in range(sub):
-                y = _rk4(deriv, y, t + j * h, h)
-            if not np.all(np.isfinite(y)) or np.abs(y).max() > limit:
-                log_k = k + 1
-                fail(log_k, "q_s/v_s/q_m/v_m", float(np.nan_to_num(np.abs(y).max(), nan=np.inf)))
+    for k in range(N + 1):
+        t = k * T
+        q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
+        fl = S.fluid(t)
+        # -- sense: hand force and master acceleration with the inputs still held ---------------
+        a_m, f_h, x_m, xd_m, xdd_m, J_m = S.master_accel(t, q_m, v_m, u_m)
+        if cfg.environment.m_e > 0.0:
+            f_s = S.slave_accel(t, q_s, v_s, tau_s, fl)[1]
+        else:
+            x_s_, J_s_, _ = S.slave.task(q_s, v_s)
+            f_n, _ = S.contact(x_s_, J_s_ @ v_s)
+            f_s = S.normal * f_n
+        # -- master: per-joint DOB + force reflection (34) ----------------------------------------
+        f_r = k_f * f_s
+        tau_m, u_new, d_hat = S.dob.step(q_m, v_m, J_m.T @ f_h, J_m.T @ f_r)
+        # -- slave: ASMC on the command x_d = x_s0 + k_pos (x_m - x_m0) ---------------------------
+        if not exact:
+            xdd_m = cfg.asmc.lambda_a * (xd_m - v_mf)
+            v_mf = aa * v_mf + (1.0 - aa) * xd_m
+        x_d = S.x_s0 + k_pos * (x_m - S.x_m0)
+        tau_new, phi, e, st = S.asmc.step(t, q_s, v_s, x_d, k_pos * xd_m, k_pos * xdd_m, f_s, st)
+        x_s = x_d + e
+        th = st["theta_hat"]
+        row = np.concatenate([x_m, x_d, x_s, S.f_op(t), f_h, f_s, f_r, tau_m, u_new, d_hat, tau_new,
+                              q_m, q_s, v_m, v_s, e, phi, st["eta_hat"], th[env_sl][:3],
+                              [fl.s_A, S.asmc.sigma_min]])
+        log[k] = row
+        bad = ~np.isfinite(row[:-1]) | (np.abs(row[:-1]) > limit)
+        if bad.any() or not np.all(np.isfinite(th)):
+            i = int(np.argmax(bad)) if bad.any() else None
+            fail(k, names[i] if i is not None else "theta_hat",
+                 row[i] if i is not None else float(th[~np.isfinite(th)][0]))
+        if k == N:
+            break
+        # -- hold and integrate ------------------------------------------------------------------
+        u_m, tau_s = u_new, tau_new
+        for j in range(sub):
+            y = _rk4(deriv, y, t + j * h, h)
+        if not np.all(np.isfinite(y)) or np.abs(y).max() > limit:
+            log_k = k + 1
+            fail(log_k, "q_s/v_s/q_m/v_m", float(np.nan_to_num(np.abs(y).max(), nan=np.inf)))
     return _trajectory(cfg, name, t_log, log, names, time.perf_counter() - wall0, S)
 
 

@@ -1,0 +1,125 @@
+"""The closed n-DOF teleoperator: ASMC tracking on every preset with current and contact, the DOB
+against master friction, the FAMILY interface the CLI uses, divergence and singularity handling."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from uwteleop.errors import SimulationDiverged
+from uwteleop.ndof import FAMILY, simulate
+from uwteleop.ndof.controller import SingularityWarning
+
+
+def _norm_rows(traj, prefix, n):
+    return np.linalg.norm(np.column_stack([traj[f"{prefix}_{i}"] for i in range(n)]), axis=1)
+
+
+# Bounds (measured over 4 s, 1 kHz: rms 0.03 / 0.12 / 0.28 mm, max 0.07 / 0.20 / 1.7 mm for planar2 /
+# alpha3 / oberon3) with a margin of about 3-5x.  Why sub-millimetre, not zero: the unknown part rho of
+# eq. (8) here is the 1 Hz added-mass swing (+50 %), +50 % drag, +20 % seal friction (30 N m on the
+# Oberon joints), the current's drag, and the contact force while the environment estimates converge;
+# the sliding loop answers with a stiffness of about K_d Lambda (40 kN/m planar2, 240 kN/m oberon3,
+# 3.2 kN/m alpha3) plus the adaptation.  Oberon's larger max comes from the seal friction's sign flips
+# (2 x 180 N m) at velocity reversals, which no smooth estimate follows at once.
+BOUNDS = {"planar2": (2e-4, 5e-4), "alpha3": (5e-4, 1e-3), "oberon3": (1e-3, 5e-3)}
+
+
+@pytest.fixture(scope="module", params=sorted(BOUNDS))
+def current_run(request):
+    name = f"{request.param}-current"
+    return request.param, simulate(name, **{"sim.t_final": 4.0})
+
+
+def test_asmc_tracks_in_contact_and_current(current_run):
+    arm, traj = current_run
+    m = traj.metrics
+    rms_b, max_b = BOUNDS[arm]
+    assert not m["diverged"]
+    assert m["rms_pos_error"] < rms_b and m["max_pos_error"] < max_b
+    n = traj.settings["n_dof"]
+    # there was contact, and a real motion to track (errors small against the excursion)
+    assert m["n_contacts"] >= 1 and m["peak_f_s"] > 5.0
+    excursion = np.ptp(np.column_stack([traj[f"x_d_{i}"] for i in range(n)]), axis=0).max()
+    assert m["rms_pos_error"] < 0.05 * excursion
+    # the current was on
+    assert np.linalg.norm(traj.params["slave"]["current"]) > 0.2
+    # force transparency after the start-up: the operator feels the reflected force (eq. 35)
+    f_r = _norm_rows(traj, "f_r", n)
+    assert m["rms_force_error_steady"] < 0.05 * max(f_r.max(), 1.0)
+
+
+def test_trajectory_signals_metrics_figures(current_run):
+    arm, traj = current_run
+    n = traj.settings["n_dof"]
+    for p in ("x_m", "x_s", "f_h", "f_s", "tau_m", "tau_s", "q_m", "q_s", "phi", "d_hat"):
+        for i in range(n):
+            assert traj[f"{p}_{i}"].shape == traj.t.shape
+    json.dumps(traj.metrics)
+    for key in ("rms_pos_error", "max_pos_error", "rms_force_error", "max_force_error", "peak_tau_s",
+                "contact_intervals", "diverged"):
+        assert key in traj.metrics
+    if arm == "alpha3":
+        figs = FAMILY.figures(traj)
+        assert set(figs) == {"paths", "forces", "torques"}
+        assert all(isinstance(f, Figure) for f in figs.values())
+        header = traj.to_csv_text().split("\n", 1)[0].split(",")
+        assert header[0] == "t" and "x_s_2" in header and "tau_s_0" in header
+
+
+def test_composite_adaptation_helps_in_contact():
+    """Eq. (20)'s prediction-error term W^T E_w: several times smaller tracking error in contact than
+    the Slotine-Li gradient alone (measured 0.03 vs 0.5 mm rms, planar2).  It does not identify k_e
+    itself: with the surface offset as a parameter, k_e and k_e * distance are nearly collinear for a
+    short press (tracking is the claim, MODEL.md)."""
+    on = simulate("planar2-contact", **{"sim.t_final": 2.0})
+    off = simulate("planar2-contact", **{"sim.t_final": 2.0, "asmc.composite": False})
+    assert on.metrics["rms_pos_error"] < 0.3 * off.metrics["rms_pos_error"]
+
+
+def test_dob_reduces_master_friction_felt():
+    """Sec. 4: with the DOB, raising the master's seal friction tenfold barely changes what the operator
+    feels (f_h) or where the hand goes; without it, it does (by a hundred times more)."""
+    def run(dob, friction):
+        tr = simulate("alpha3-free", **{"sim.t_final": 2.0, "dob.enabled": dob,
+                                        "master.friction_scale": friction})
+        keep = tr.t >= 0.5
+        return np.column_stack([tr[f"f_h_{i}"] for i in range(3)])[keep]
+
+    felt = {dob: np.sqrt(np.mean(np.sum((run(dob, 10.0) - run(dob, 0.0)) ** 2, axis=1)))
+            for dob in (True, False)}
+    assert felt[True] < 0.05 * felt[False]
+    assert felt[True] < 0.02          # N, against ~1 N without the observer
+
+
+def test_family_interface_and_rerun_from_toml(tmp_path):
+    assert {"planar2-free", "planar2-contact", "planar2-intermittent", "oberon3-contact", "oberon3-current",
+            "alpha3-contact", "alpha3-current"} <= set(FAMILY.scenarios)
+    assert all(isinstance(v, str) and v for v in FAMILY.scenarios.values())
+    cfg = FAMILY.resolve("planar2-intermittent", overrides={"sim.t_final": 0.05})
+    a = FAMILY.simulate_config(cfg, "planar2-intermittent")
+    p = tmp_path / "run.toml"
+    p.write_text(cfg.to_toml())
+    b = FAMILY.simulate_config(FAMILY.resolve("planar2-free", str(p)), "planar2-intermittent")
+    for k in a.signals:
+        np.testing.assert_array_equal(a[k], b[k])
+    assert a.settings["scenario"] == "planar2-intermittent" and a.params == cfg.to_dict()
+
+
+def test_divergence_raises_with_the_samples_so_far():
+    # K_d 30x beyond the sampled-loop limit 2 m / T of alpha3's task space (MODEL.md)
+    with pytest.raises(SimulationDiverged) as exc:
+        simulate("alpha3-free", **{"asmc.K_d": 8000.0, "sim.t_final": 1.0, "sim.state_limit": 1e3})
+    err = exc.value
+    assert 0.0 < err.t < 1.0 and err.trajectory is not None
+    assert err.trajectory.t.size >= 1 and err.trajectory.metrics["diverged"] is True
+
+
+def test_singularity_warns_and_keeps_running():
+    with pytest.warns(SingularityWarning, match="near singular"):
+        traj = simulate("alpha3-free", **{"sim.t_final": 0.05, "asmc.sigma_warn": 10.0})
+    assert np.isfinite(traj["tau_s_0"]).all()
