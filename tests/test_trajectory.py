@@ -70,7 +70,7 @@ def test_divergence_stops_with_time_and_signal_and_keeps_the_samples():
     the time, and keep what it computed."""
     with pytest.warns(UserWarning):
         cfg = uwteleop.Config().with_overrides({"asmc.K_d": 2e5})
-    with pytest.raises(uwteleop.SimulationDiverged) as err:
+    with pytest.raises(uwteleop.SimulationDiverged) as err, pytest.warns(UserWarning, match="asmc.eps"):
         uwteleop.simulate(cfg)
     e = err.value
     assert e.signal in ("x_s", "v_s", "tau_s") and 0.0 < e.t < 1.0

@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from .errors import SimulationDiverged, UwteleopError
+from .trajectory import prepare_out_dir
 
 # Commands that live in other modules: name -> (module, function that adds the subparser(s), help).
 # Imported only when used, so `uwteleop run` pays for none of them.
@@ -32,21 +33,6 @@ PAPER_SCENARIOS = ("free", "contact", "intermittent")
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
-
-
-def _prepare_out(path: Path, force: bool) -> Path:
-    """Create the output folder; refuse one that already holds files unless ``force``."""
-    if path.exists() and not path.is_dir():
-        raise UwteleopError(f"--out {str(path)!r}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise UwteleopError(
-            f"--out {str(path)!r}: already holds an earlier run; choose another folder or pass --force"
-        )
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UwteleopError(f"--out {str(path)!r}: cannot create it: {exc.strerror or exc}") from None
-    return path
 
 
 def _overrides(sets: list[str]) -> dict:
@@ -94,7 +80,7 @@ def cmd_run(args) -> int:
 
     family = find_family(args.scenario)
     cfg = family.resolve(args.scenario, args.config, _overrides(args.set))
-    out = _prepare_out(Path(args.out or Path("runs") / args.scenario), args.force)
+    out = prepare_out_dir(Path(args.out or Path("runs") / args.scenario), args.force)
     traj, err = _simulate_and_write(args.scenario, cfg, family, out)
     print(f"{args.scenario}: {_summary(traj)}")
     print(f"wrote {out}/")
@@ -111,11 +97,11 @@ def cmd_reproduce(args) -> int:
     from .scenarios import ONE_DOF
     from .trajectory import atomic_write_bytes, atomic_write_text
 
-    out = _prepare_out(Path(args.out), args.force)
+    out = prepare_out_dir(Path(args.out), args.force)
     trajs, failed = {}, []
     for name in PAPER_SCENARIOS:
         cfg = ONE_DOF.resolve(name, args.config, _overrides(args.set))
-        sub = _prepare_out(out / name, args.force)
+        sub = prepare_out_dir(out / name, args.force)
         traj, err = _simulate_and_write(name, cfg, ONE_DOF, sub)
         trajs[name] = traj
         if err is not None:

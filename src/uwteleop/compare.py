@@ -33,10 +33,11 @@ import numpy as np
 from .errors import ConfigError, SimulationDiverged
 from .metrics import METRIC_COLUMNS
 from .params import Config
+from .trajectory import prepare_out_dir
 from .scenarios import PAPER_SCENARIOS, SCENARIOS, get_scenario
 
 __all__ = ["CONTROLLERS", "MASTERS", "Comparison", "run_comparison", "write_comparison",
-           "add_subcommand", "run_compare", "prepare_out_dir"]
+           "add_subcommand", "run_compare"]
 
 CONTROLLERS: dict[str, dict] = {
     "pd": {"asmc.Gamma": [0.0, 0.0, 0.0], "asmc.Omega": [0.0, 0.0, 0.0], "asmc.eta_hat0": [0.0, 0.0, 0.0]},
@@ -240,19 +241,6 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     p.set_defaults(func=run_compare)
     return p
-
-
-def prepare_out_dir(out, force: bool):
-    """Create folder ``out``; refuse an existing non-empty one unless ``force`` (ConfigError)."""
-    from pathlib import Path
-
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise ConfigError(f"--out {str(out)!r}: folder exists and is not empty; use --force to write into it")
-    out.mkdir(parents=True, exist_ok=True)
-    return out
 
 
 def run_compare(args) -> int:

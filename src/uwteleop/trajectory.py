@@ -17,7 +17,7 @@ import numpy as np
 from . import layout as L
 from .params import Config
 
-__all__ = ["Trajectory", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["Trajectory", "atomic_write_bytes", "atomic_write_text", "prepare_out_dir"]
 
 FORMAT_VERSION = 1
 _UMASK = os.umask(0)
@@ -41,6 +41,25 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def prepare_out_dir(path, force: bool) -> Path:
+    """Create the output folder ``path``; refuse one that already holds files unless ``force``, so that
+    nothing a user has written is silently overwritten (ConfigError naming the folder)."""
+    from .errors import ConfigError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"--out {str(path)!r}: exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        raise ConfigError(
+            f"--out {str(path)!r}: already holds an earlier run; choose another folder or pass --force"
+        )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {str(path)!r}: cannot create it: {exc.strerror or exc}") from None
+    return path
 
 
 @dataclass

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..compare import prepare_out_dir
+from ..trajectory import prepare_out_dir
 from ..errors import ConfigError, UwteleopError
 from ..params import Config, parse_assignment
 from ..scenarios import get_scenario
 from ..trajectory import atomic_write_bytes, atomic_write_text
 
-__all__ = ["add_subcommand", "run_analyze", "prepare_out_dir", "load_config"]
+__all__ = ["add_subcommand", "run_analyze", "load_config"]
 
 TOPICS = ("dob", "transparency", "stability")
 
