@@ -116,7 +116,7 @@ def test_cli_compare(tmp_path, capsys):
     assert _cli(argv) == 0
     assert (out / "comparison.csv").exists() and (out / "comparison.md").exists()
     assert "2 runs, 0 diverged" in capsys.readouterr().out
-    with pytest.raises(ConfigError, match="not empty; use --force"):
+    with pytest.raises(ConfigError, match="already holds an earlier run.*--force"):
         _cli(argv)
     assert _cli(argv + ["--force"]) == 0
     with pytest.raises(ConfigError, match="unknown controller"):

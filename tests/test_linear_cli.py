@@ -47,7 +47,7 @@ def test_analyze_transparency_and_stability(tmp_path, capsys):
     assert fc["hybrid"]["h12"]["num"] == [1.0] and fc["hybrid"]["h11"]["num"] == [0.0]
     assert res["eq43_v_s_over_v_m"]["num"] == pytest.approx(res["eq43_v_s_over_v_m"]["den"])
     assert (out / "z_width.png").exists() and (out / "hybrid_position-force.png").exists()
-    with pytest.raises(ConfigError, match="not empty"):
+    with pytest.raises(ConfigError, match="already holds an earlier run"):
         _cli(argv)
     out2 = tmp_path / "c"
     assert _cli(["analyze", "stability", "--architecture", "position-force", "position-position",
