@@ -155,3 +155,29 @@ def test_truth_and_nominal_are_independent_objects():
     a, b = load_arm("alpha3", payload=0.1), load_arm("alpha3")
     assert a.model is not b.model and a.data is not b.data
     assert a.model.inertias[3].mass == pytest.approx(b.model.inertias[3].mass + 0.1)
+
+
+def test_compiled_kernels_equal_their_python_source():
+    """The numba kernels and their plain-Python source (what NUMBA_DISABLE_JIT=1 runs) agree."""
+    from uwteleop.ndof import arm as A
+
+    arm = load_arm("oberon3")
+    rng = np.random.default_rng(9)
+    nl, n = len(arm.hydro_links), arm.n
+    V, Acc = rng.normal(size=(nl, 6)), rng.normal(size=(nl, 6))
+    Rj = np.array([np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(nl)])
+    args = (V, Acc, Rj, arm.A, arm.Rjh, arm.MA, arm.Dl, arm.Dq, arm.rhoV, np.array([0.3, -0.1, 0.2]), arm.g)
+    outs = [[np.zeros((nl, 6)) for _ in range(3)] for _ in range(2)]
+    A.fluid_wrenches_kernel(*args, *outs[0])
+    A.fluid_wrenches_kernel.py_func(*args, *outs[1])
+    for a, b in zip(*outs):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
+    Jj = rng.normal(size=(nl, 6, n))
+    h1, h2 = np.zeros((n, n)), np.zeros((n, n))
+    A.added_mass_matrix_kernel(Jj, arm.A, arm.MA, h1)
+    A.added_mass_matrix_kernel.py_func(Jj, arm.A, arm.MA, h2)
+    np.testing.assert_allclose(h1, h2, rtol=1e-13)
+    H = h1 + h1.T + n * np.eye(n)
+    b = rng.normal(size=n)
+    np.testing.assert_allclose(A.solve_kernel(H, b), np.linalg.solve(H, b), rtol=1e-12)
+    np.testing.assert_allclose(A.solve_kernel.py_func(H, b), np.linalg.solve(H, b), rtol=1e-12)

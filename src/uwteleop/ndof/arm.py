@@ -567,6 +567,8 @@ class Arm:
         for _ in range(model.njoints):
             self._fext.append(pin.Force.Zero())
         self._zero = np.zeros(self.n)
+        self._unique_joints = len(set(joints)) == len(joints)
+        self._ax = np.array(self.axes, dtype=int)
 
     # ---------------------------------------------------------------------------------------------
     def rigid_parameters(self) -> np.ndarray:
@@ -597,10 +599,14 @@ class Arm:
             self._fluid(q, v, a, fluid)
             W = fluid.s_A * self._WA + fluid.s_B * self._WB + fluid.s_D * self._WD
             fext = self._fext
-            for j in range(self.model.njoints):
-                fext[j] = pin.Force.Zero()
-            for l, j in enumerate(self.hydro_joints):
-                fext[j] = fext[j] + pin.Force(W[l])
+            if self._unique_joints:
+                for l, j in enumerate(self.hydro_joints):
+                    fext[j] = pin.Force(W[l])
+            else:   # several hydrodynamic links on one joint body (merged by fixed joints): sum them
+                for j in set(self.hydro_joints):
+                    fext[j] = pin.Force.Zero()
+                for l, j in enumerate(self.hydro_joints):
+                    fext[j] = fext[j] + pin.Force(W[l])
             tau = pin.rnea(self.model, self.data, q, v, a, fext)
         else:
             tau = pin.rnea(self.model, self.data, q, v, a)
@@ -668,10 +674,11 @@ class Arm:
         pin.forwardKinematics(m, d, q, v, self._zero)
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        x = d.oMf[f].translation[list(self.axes)]
-        J = pin.getFrameJacobian(m, d, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[list(self.axes), :]
+        ax = self._ax
+        x = d.oMf[f].translation[ax]
+        J = pin.getFrameJacobian(m, d, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[ax, :]
         jdv = pin.getFrameClassicalAcceleration(m, d, f, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        return x, J, jdv[list(self.axes)]
+        return x, J, jdv[ax]
 
     def task_jacobian_dot(self, q, v) -> np.ndarray:
         """dJ/dt (n, n) of the task Jacobian along (q, v)."""
@@ -679,7 +686,7 @@ class Arm:
         pin.computeJointJacobiansTimeVariation(m, d, q, v)
         pin.updateFramePlacements(m, d)
         Jd = pin.getFrameJacobianTimeVariation(m, d, self.task_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return Jd[list(self.axes), :]
+        return Jd[self._ax, :]
 
 
 def load_arm(name_or_folder: str | Path, **kwargs) -> Arm:

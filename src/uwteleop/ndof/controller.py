@@ -94,6 +94,9 @@ class Regressor:
         self._cols = np.zeros((n, nl))
         self._zero = np.zeros(n)
         self._still = np.zeros(3)
+        self._still_fluid = Fluid()
+        self._n_rigid = sizes["rigid"]
+        self._n_inertial = sizes["rigid"] + nl
 
     def _inertial(self, q, v, a, Jj):
         """[rigid | added mass] columns of one-velocity inverse dynamics ID(q, v, a) (gravity included)."""
@@ -101,9 +104,12 @@ class Regressor:
         Yr = pin.computeJointTorqueRegressor(arm.model, arm.data, q, v, a)
         if not self.nl:
             return Yr
-        arm._fluid(q, v, a, Fluid())
+        out = np.empty((self.n, self._n_inertial))
+        out[:, :self._n_rigid] = Yr
+        arm._fluid(q, v, a, self._still_fluid)
         link_columns_kernel(Jj, arm._WA, self._cols)
-        return np.hstack([Yr, self._cols])
+        out[:, self._n_rigid:] = self._cols
+        return out
 
     def columns(self, q, v, v_r, a_r, x=None, xd=None, xdd_r=None, J=None, gate=0.0):
         """Y (n, p) at the state (q, v) with the references (v_r, a_r); task terms for the environment."""
