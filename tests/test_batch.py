@@ -10,7 +10,8 @@ import pytest
 
 import uwteleop
 from uwteleop import signals as S
-from uwteleop.batch import SIGNAL_KEYS, run_batch
+from uwteleop.batch import COLUMN_KEYS, GRID_KEYS, SIGNAL_KEYS, run_batch
+from uwteleop.batch import signal_table as batch_signal_table
 from uwteleop.metrics import SCALAR_METRICS, compute_metrics
 from uwteleop.params import Config
 from uwteleop.scenarios import get_scenario
@@ -60,6 +61,8 @@ def _mixed_batch() -> list[Config]:
     cfgs.append(base.with_overrides({"sim.T": 5e-4, "sim.t_final": 1.5, "asmc.a_m_source": "filtered"}))
     cfgs.append(_diverging(base))
     cfgs.append(base.with_overrides({"master.x0": 0.01, "slave.x0": 0.01, "dob.method": "zoh"}))
+    cfgs.append(base.with_overrides({"slave.mass_rate": True, "master.dist_amp": 2.0,
+                                     "master.dist_freq": 0.5, "operator.f_op_variant": "pi_t_over_4"}))
     return cfgs
 
 
@@ -127,46 +130,66 @@ def test_unlogged_threads_blocks_and_slabs_do_not_change_results(mixed):
     assert np.array_equal(variants[0].logs[5], res.logs[5])
 
 
-def test_signal_keys_are_exactly_what_signal_table_reads():
-    """Changing a key outside SIGNAL_KEYS leaves the table alone; each key inside changes it."""
+def _perturbed(base, key):
+    v = base.get(key)
+    meta = Config.describe(key)
+    if isinstance(v, bool):
+        return not v
+    if isinstance(v, str):
+        return next(c for c in meta["choices"] if c != v)
+    if isinstance(v, tuple):
+        return tuple(x * 1.5 + 0.1 for x in v)
+    if key == "sim.T":
+        return 0.5 * v
+    if isinstance(v, int):
+        return v + 1
+    return v * 1.5 + 0.05
+
+
+@pytest.mark.parametrize("variant", ["literal", "sine"])
+def test_column_keys_are_exactly_what_signal_table_reads(variant):
+    """Changing a key changes exactly the columns COLUMN_KEYS lists it under (the grid keys: the
+    table's shape); keys outside SIGNAL_KEYS leave the table alone."""
     base = Config().with_overrides({"slave.mass_rate": True, "master.dist_amp": 1.0,
-                                    "master.dist_freq": 0.5, "sim.t_final": 0.2})
+                                    "master.dist_freq": 0.5, "sim.t_final": 0.2,
+                                    "operator.f_op_variant": variant})
     n = 200
     ref = S.signal_table(base, n)
-
-    def perturbed(key):
-        v = base.get(key)
-        meta = Config.describe(key)
-        if isinstance(v, bool):
-            return not v
-        if isinstance(v, str):
-            return next(c for c in meta["choices"] if c != v)
-        if isinstance(v, tuple):
-            return tuple(x * 1.5 + 0.1 for x in v)
-        if key == "sim.T":
-            return 0.5 * v
-        if isinstance(v, int):
-            return v + 1
-        return v * 1.5 + 0.05
-
     for key in Config.keys():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                cfg = base.with_overrides({key: perturbed(key)})
+                cfg = base.with_overrides({key: _perturbed(base, key)})
             except uwteleop.ConfigError:
                 continue
-        same_n = int(round(cfg.sim.t_final / cfg.sim.T)) if key.startswith("sim.") else n
-        tab = S.signal_table(cfg, same_n)
-        changed = tab.shape != ref.shape or not np.array_equal(tab, ref)
-        if key in SIGNAL_KEYS:
-            if key == "operator.f_op_amp" or key == "operator.f_op_freq":
-                cfg = cfg.with_overrides({"operator.f_op_variant": "sine"})
-                b2 = base.with_overrides({"operator.f_op_variant": "sine"})
-                changed = not np.array_equal(S.signal_table(cfg, n), S.signal_table(b2, n))
+        if key in GRID_KEYS:
+            n2 = int(round(cfg.sim.t_final / cfg.sim.T))
+            assert S.signal_table(cfg, n2).shape != ref.shape, key
+            continue
+        tab = S.signal_table(cfg, n)
+        changed = {c for c in range(S.N_SIG) if not np.array_equal(tab[:, c], ref[:, c])}
+        allowed = {c for c, keys in COLUMN_KEYS.items() if key in keys}
+        assert changed <= allowed, (key, changed, allowed)
+        reads = key not in ("operator.f_op_amp", "operator.f_op_freq") if variant == "literal" else \
+            key not in ("operator.f_op_amp1", "operator.f_op_amp2")
+        if allowed and reads and key != "operator.f_op_variant":
             assert changed, key
-        else:
-            assert not changed, key
+    assert set(SIGNAL_KEYS) == set(GRID_KEYS) | {k for keys in COLUMN_KEYS.values() for k in keys}
+
+
+def test_tables_built_by_column_equal_signal_table():
+    rng = np.random.default_rng(4)
+    for i in range(12):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cfg = Config().with_overrides({
+                "slave.m_ad_amp": float(rng.uniform(0, 8)), "slave.d_amp": float(rng.normal(30, 5)),
+                "slave.mass_rate": bool(i % 2), "master.dist_amp": float(rng.uniform(-1, 1)),
+                "master.dist_freq": float(rng.choice([0.0, 0.7])), "sim.substeps": int(1 + i % 3),
+                "operator.f_op_variant": ["literal", "pi_t_over_4", "sine", "zero"][i % 4],
+                "sim.t_final": 0.3})
+        n = int(round(cfg.sim.t_final / cfg.sim.T))
+        assert np.array_equal(batch_signal_table(cfg, n), S.signal_table(cfg, n))
 
 
 def _reference_metrics(traj, cfg):

@@ -26,6 +26,8 @@ others go on.
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -43,12 +45,18 @@ from .sim import initial_controller_state, measurement_noise, pack, sense_and_co
 
 __all__ = ["run_batch", "BatchResult", "SIGNAL_KEYS", "signal_group_key"]
 
-# The Config keys signal_table depends on (checked against signals.py by tests/test_batch.py).
-SIGNAL_KEYS = (
-    "operator.f_op_variant", "operator.f_op_amp1", "operator.f_op_amp2", "operator.f_op_amp",
-    "operator.f_op_freq", "slave.m_ad_amp", "slave.m_ad_freq", "slave.mass_rate", "slave.d_amp",
-    "slave.d_freq", "master.dist_amp", "master.dist_freq", "sim.T", "sim.substeps", "sim.t_final",
-)
+# The columns of signals.signal_table and the Config keys each one reads, besides the time grid
+# (sim.T, sim.substeps and the run length).  tests/test_batch.py checks both against signals.py.
+COLUMN_KEYS = {
+    S.SIG_F_OP: ("operator.f_op_variant", "operator.f_op_amp1", "operator.f_op_amp2",
+                 "operator.f_op_amp", "operator.f_op_freq"),
+    S.SIG_M_AD: ("slave.m_ad_amp", "slave.m_ad_freq"),
+    S.SIG_M_AD_DOT: ("slave.m_ad_amp", "slave.m_ad_freq", "slave.mass_rate"),
+    S.SIG_D: ("slave.d_amp", "slave.d_freq"),
+    S.SIG_TAU_DIST: ("master.dist_amp", "master.dist_freq"),
+}
+GRID_KEYS = ("sim.T", "sim.substeps", "sim.t_final")
+SIGNAL_KEYS = GRID_KEYS + tuple(dict.fromkeys(k for keys in COLUMN_KEYS.values() for k in keys))
 
 _RUNNING = -1
 
@@ -59,11 +67,74 @@ def n_samples_of(cfg: Config) -> int:
 
 
 _SIGNAL_FIELDS = tuple(tuple(k.split(".")) for k in SIGNAL_KEYS)
+_COLUMN_FIELDS = {c: tuple(tuple(k.split(".")) for k in keys) for c, keys in COLUMN_KEYS.items()}
 
 
 def signal_group_key(cfg: Config) -> tuple:
     """Members with equal keys share one signal table."""
     return tuple(getattr(getattr(cfg, s), f) for s, f in _SIGNAL_FIELDS)
+
+
+def _column(col: int, cfg: Config, t: np.ndarray):
+    """One column of :func:`uwteleop.signals.signal_table` (the same functions, the same grid)."""
+    if col == S.SIG_F_OP:
+        return S.f_op_star(t, cfg.operator)
+    if col == S.SIG_M_AD:
+        return S.m_ad(t, cfg.slave)
+    if col == S.SIG_M_AD_DOT:
+        return S.m_ad_dot(t, cfg.slave) if cfg.slave.mass_rate else 0.0
+    if col == S.SIG_D:
+        return S.disturbance(t, cfg.slave)
+    return S.master_disturbance(t, cfg.master)
+
+
+class _SignalColumns:
+    """Signal tables assembled column by column, each column computed once per distinct value of the
+    keys it reads: runs that differ in the added mass only share the operator force, the disturbance
+    and the time grid.  Equal, bit for bit, to :func:`uwteleop.signals.signal_table` (tested)."""
+
+    def __init__(self):
+        self._grids: dict[tuple, np.ndarray] = {}
+        self._cols: dict[tuple, object] = {}
+
+    def fill(self, out: np.ndarray, cfg: Config, n_samples: int) -> None:
+        T, sub = cfg.sim.T, cfg.sim.substeps
+        gk = (T, sub, n_samples)
+        t = self._grids.get(gk)
+        if t is None:
+            t = self._grids[gk] = np.arange(2 * n_samples * sub + 1) * (T / (2.0 * sub))
+        for col, fields in _COLUMN_FIELDS.items():
+            ck = (col, gk) + tuple(getattr(getattr(cfg, s), f) for s, f in fields)
+            v = self._cols.get(ck)
+            if v is None:
+                v = self._cols[ck] = _column(col, cfg, t)
+            out[:t.size, col] = v
+
+
+def signal_table(cfg: Config, n_samples: int) -> np.ndarray:
+    """The signal table of one run as the batch builds it (for tests; equals signals.signal_table)."""
+    out = np.empty((2 * n_samples * cfg.sim.substeps + 1, S.N_SIG))
+    _SignalColumns().fill(out, cfg, n_samples)
+    return out
+
+
+class _Buffers:
+    """Work arrays reused from slab to slab and call to call: a fresh page costs more than the copy
+    into it (measured: 1.9 ms per 10 s signal table into new memory, 0.17 ms into used memory).  One set
+    per thread, at most about one slab (``max_bytes``) each."""
+
+    def __init__(self):
+        self._flat: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple) -> np.ndarray:
+        size = int(np.prod(shape))
+        buf = self._flat.get(name)
+        if buf is None or buf.size < size:
+            buf = self._flat[name] = np.empty(max(size, 1))
+        return buf[:size].reshape(shape)
+
+
+_LOCAL = threading.local()
 
 
 @njit(parallel=True, cache=True)
@@ -191,7 +262,7 @@ def _has_noise(cfg: Config) -> bool:
 
 def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = None,
               names: Sequence[str] | None = None, threads: int | None = None, block: int = 16,
-              max_bytes: float = 256e6) -> BatchResult:
+              max_bytes: float = 64e6) -> BatchResult:
     """Run B configurations with the time-major compiled engine; metrics of all, logs of some.
 
     Parameters
@@ -205,7 +276,8 @@ def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = N
     threads : int, optional
         Numba threads for the batch (default: numba's current setting, i.e. all cores).
     block : int
-        Members a thread advances together through time.
+        Members a thread advances together through time (fewer in a small slab, so that every thread
+        gets a share).
     max_bytes : float
         Memory budget of one slab (signal tables, noise sequences, logs) [bytes].
 
@@ -249,13 +321,16 @@ def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = N
         used += cost
     slabs.append((start, B))
 
+    buffers = getattr(_LOCAL, "buffers", None)
+    if buffers is None:
+        buffers = _LOCAL.buffers = _Buffers()
     old_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     try:
         for lo, hi in slabs:
             _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, code, n_logged,
-                      last_rows, logs, block)
+                      last_rows, logs, block, buffers)
     finally:
         numba.set_num_threads(old_threads)
 
@@ -286,7 +361,7 @@ def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = N
 
 
 def _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, code, n_logged,
-              last_rows, logs, block) -> None:
+              last_rows, logs, block, buffers) -> None:
     Bs = hi - lo
     rows = int(n_samples[lo:hi].max()) + 1
     # signal groups: one table per distinct key, padded to the longest member
@@ -299,20 +374,20 @@ def _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, c
             reps.append(b)
         sig_index[i] = g
     sig_rows = max(2 * int(n_samples[b]) * configs[b].sim.substeps + 1 for b in reps)
-    sigs = np.zeros((len(reps), sig_rows, S.N_SIG))
+    sigs = buffers.get("sigs", (len(reps), sig_rows, S.N_SIG))
+    columns = _SignalColumns()
     for g, b in enumerate(reps):
-        tab = S.signal_table(configs[b], int(n_samples[b]))
-        sigs[g, :tab.shape[0]] = tab
+        columns.fill(sigs[g], configs[b], int(n_samples[b]))   # rows past a member's end: never read
     # noise sequences (the same draws as sim.measurement_noise for a single run)
     noise_members = [b for b in range(lo, hi) if noisy[b]]
-    noises = np.zeros((len(noise_members), rows, 6))
+    noises = buffers.get("noises", (len(noise_members), rows, 6))
     noise_index = np.full(Bs, -1, dtype=np.int64)
     for j, b in enumerate(noise_members):
         nz = measurement_noise(configs[b], int(n_samples[b]))
         noises[j, :nz.shape[0]] = nz
         noise_index[b - lo] = j
     log_members = [b for b in range(lo, hi) if b in logged]
-    logs_arr = np.empty((len(log_members), rows, L.N_LOG))
+    logs_arr = buffers.get("logs", (len(log_members), rows, L.N_LOG))
     log_index = np.full(Bs, -1, dtype=np.int64)
     for j, b in enumerate(log_members):
         log_index[b - lo] = j
@@ -327,8 +402,9 @@ def _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, c
     sub = np.array([configs[b].sim.substeps for b in range(lo, hi)], dtype=np.int64)
     code_s = code[lo:hi]
     nl_s = n_logged[lo:hi]
+    block = max(1, min(int(block), math.ceil(Bs / (4 * numba.get_num_threads()))))
     _batch_kernel(X, C, H, P, sigs, sig_index, n_samples[lo:hi], sub, noises, noise_index,
-                  np.zeros((0, 6)), logs_arr, log_index, scratch, acc, t_tr, code_s, nl_s, int(block))
+                  np.zeros((0, 6)), logs_arr, log_index, scratch, acc, t_tr, code_s, nl_s, block)
     for i, b in enumerate(range(lo, hi)):
         j = log_index[i]
         if j >= 0:
