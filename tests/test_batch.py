@@ -234,3 +234,35 @@ def test_bad_input():
     res = run_batch([Config().with_overrides({"sim.t_final": 0.1})])
     with pytest.raises(KeyError):
         res.trajectory(0)
+
+
+_UNCOMPILED = """
+import sys, warnings, numpy as np
+from uwteleop.batch import run_batch
+from uwteleop.scenarios import get_scenario
+warnings.simplefilter("ignore")
+base = get_scenario("intermittent").config().with_overrides({"sim.t_final": 0.04})
+cfgs = [base, base.with_overrides({"sim.noise_f": 0.5, "sim.seed": 3, "sim.substeps": 2}),
+        base.with_overrides({"asmc.K_d": 9000.0})]
+res = run_batch(cfgs, log=[0, 1], block=2)
+np.savez(sys.argv[1], log0=res.logs[0], log1=res.logs[1], code=res.diverged,
+         **{k: v for k, v in res.metrics.items()})
+"""
+
+
+def test_batch_kernel_compiled_equals_its_python_source(tmp_path):
+    """The compiled batch (numba, prange) = the same source run as plain Python (NUMBA_DISABLE_JIT=1)."""
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for jit in ("0", "1"):
+        path = tmp_path / f"jit{jit}.npz"
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        subprocess.run([sys.executable, "-c", _UNCOMPILED, str(path)], env=env, check=True, timeout=120)
+        out[jit] = dict(np.load(path))
+    assert out["0"].keys() == out["1"].keys()
+    for k in out["0"]:
+        assert np.array_equal(out["0"][k], out["1"][k], equal_nan=True), k
+    assert out["0"]["code"].tolist() == [False, False, True]
