@@ -32,9 +32,16 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    return dict(cpu=cpu, cores=os.cpu_count(), python=platform.python_version(), numpy=numpy.__version__,
-                pinocchio=pinocchio.__version__, numba=numba.__version__, os=platform.platform(),
-                load=" ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?")
+    return dict(
+        cpu=cpu,
+        cores=os.cpu_count(),
+        python=platform.python_version(),
+        numpy=numpy.__version__,
+        pinocchio=pinocchio.__version__,
+        numba=numba.__version__,
+        os=platform.platform(),
+        load=" ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?",
+    )
 
 
 def main(argv=None) -> int:
@@ -49,7 +56,7 @@ def main(argv=None) -> int:
     names = [s for s in args.scenarios.split(",") if s]
     rows = []
     for name in names:
-        ndof.simulate(name, **{"sim.t_final": 0.05})          # warm-up
+        ndof.simulate(name, **{"sim.t_final": 0.05})  # warm-up
         walls = []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
@@ -57,19 +64,40 @@ def main(argv=None) -> int:
             walls.append(time.perf_counter() - t0)
         med = statistics.median(walls)
         steps = traj.t.size
-        rows.append((name, traj.settings["n_dof"], 1.0 / traj.settings["T"], args.t_final, med, min(walls),
-                     args.t_final / med, 1e6 * med / steps, traj.metrics["rms_pos_error"]))
+        rows.append(
+            (
+                name,
+                traj.settings["n_dof"],
+                1.0 / traj.settings["T"],
+                args.t_final,
+                med,
+                min(walls),
+                args.t_final / med,
+                1e6 * med / steps,
+                traj.metrics["rms_pos_error"],
+            )
+        )
     m = machine()
-    print(f"Machine: {m['cpu']}, {m['cores']} logical cores, load average {m['load']} at start; "
-          f"{m['os']}; Python {m['python']}, NumPy {m['numpy']}, Pinocchio {m['pinocchio']}, numba {m['numba']}.")
-    print(f"Median of {args.repeats} runs after a warm-up; RK4, 1 substep; wall time includes building the "
-          "models (URDF/YAML parsing) and the metrics.\n")
-    print("| scenario | DOF | rate [Hz] | simulated [s] | wall median [s] | wall min [s] | real-time factor | "
-          "per period [us] | rms pos. error [mm] |")
+    print(
+        f"Machine: {m['cpu']}, {m['cores']} logical cores, load average {m['load']} at start; "
+        f"{m['os']}; Python {m['python']}, NumPy {m['numpy']}, "
+        f"Pinocchio {m['pinocchio']}, numba {m['numba']}."
+    )
+    print(
+        f"Median of {args.repeats} runs after a warm-up; RK4, 1 substep; wall time includes building the "
+        "models (URDF/YAML parsing) and the metrics.\n"
+    )
+    print(
+        "| scenario | DOF | rate [Hz] | simulated [s] | wall median [s] | wall min [s] | real-time factor | "
+        "per period [us] | rms pos. error [mm] |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:g} | {r[4]:.2f} | {r[5]:.2f} | {r[6]:.2f}x | {r[7]:.0f} | "
-              f"{r[8] * 1e3:.3f} |")
+        print(
+            f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:g} | {r[4]:.2f} | {r[5]:.2f} | "
+            f"{r[6]:.2f}x | {r[7]:.0f} | "
+            f"{r[8] * 1e3:.3f} |"
+        )
     return 0
 
 

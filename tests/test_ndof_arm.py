@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from uwteleop.ndof.arm import Fluid, cylinder_added_mass, load_arm
@@ -50,7 +49,7 @@ def test_added_mass_is_inside_H(arm):
         lhs = arm.inverse_dynamics(q, v, a, fluid) - arm.inverse_dynamics(q, v, 0 * a, fluid)
         H = arm.mass_matrix(q)
         np.testing.assert_allclose(lhs, H @ a, rtol=1e-10, atol=1e-10 * np.abs(H).max())
-    if arm.hydro_links:   # and the added mass is a real part of H (10-60 % on these presets)
+    if arm.hydro_links:  # and the added mass is a real part of H (10-60 % on these presets)
         q = arm.q0
         assert np.trace(arm.added_mass_matrix(q)) > 0.1 * np.trace(arm.mass_matrix(q, 0.0))
 
@@ -79,18 +78,22 @@ def test_cylinder_added_mass_closed_form():
 
 
 def test_cylinder_added_inertia_about_a_joint(tmp_path):
-    """One cylinder at distance d on a revolute joint: added inertia = m_t d^2 + m_t L^2 / 12 (parallel axes)."""
+    """A cylinder at distance d from a revolute axis: added inertia m_t d^2 + m_t L^2 / 12 (parallel axes)."""
     rho, r, L, d = 1025.0, 0.03, 0.5, 0.7
     (tmp_path / "arm.urdf").write_text(
         '<robot name="one"><link name="base"/><link name="l1"><inertial><origin xyz="0.7 0 0"/>'
-        '<mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+        '<mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>'
+        "</inertial></link>"
         '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>'
         '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
         '<link name="tip"/><joint name="t" type="fixed"><parent link="l1"/><child link="tip"/>'
-        '<origin xyz="1 0 0"/></joint></robot>')
+        '<origin xyz="1 0 0"/></joint></robot>'
+    )
     (tmp_path / "hydro.yaml").write_text(
         f"medium: water\nfluid_density: {rho}\ntask: {{frame: tip, axes: [x], q0: [0.3]}}\n"
-        f"links:\n  l1: {{type: cylinder, radius: {r}, length: {L}, axis: x, center_of_buoyancy: [{d}, 0, 0]}}\n")
+        f"links:\n  l1: {{type: cylinder, radius: {r}, length: {L}, axis: x, "
+        f"center_of_buoyancy: [{d}, 0, 0]}}\n"
+    )
     arm = load_arm(tmp_path)
     m_t = rho * math.pi * r**2 * L
     assert arm.added_mass_matrix(np.array([0.3]))[0, 0] == pytest.approx(m_t * (d**2 + L**2 / 12), rel=1e-12)
@@ -99,6 +102,7 @@ def test_cylinder_added_inertia_about_a_joint(tmp_path):
 def _rk4(arm, q, v, fluid, dt, steps):
     def f(q, v):
         return v, arm.forward_dynamics(q, v, np.zeros(arm.n), fluid)
+
     for _ in range(steps):
         k1q, k1v = f(q, v)
         k2q, k2v = f(q + 0.5 * dt * k1q, v + 0.5 * dt * k1v)
@@ -119,7 +123,7 @@ def test_energy_conserved_without_drag_friction_input(name):
     q1, v1 = _rk4(arm, q, v, fluid, 1e-3, 300)
     scale = abs(E0) + 0.5 * float(v @ arm.mass_matrix(q) @ v)
     assert abs(arm.energy(q1, v1, fluid) - E0) < 1e-7 * scale
-    assert np.abs(q1 - q).max() > 0.05          # it did move
+    assert np.abs(q1 - q).max() > 0.05  # it did move
 
 
 @pytest.mark.parametrize("name", SLAVES)
@@ -143,7 +147,9 @@ def test_task_jacobians_match_finite_differences():
     q, v = arm.q0 + 0.1, np.array([0.3, -0.2, 0.5])
     x, J, jdv = arm.task(q, v)
     h = 1e-6
-    Jn = np.column_stack([(arm.task(q + h * e, v)[0] - arm.task(q - h * e, v)[0]) / (2 * h) for e in np.eye(3)])
+    Jn = np.column_stack(
+        [(arm.task(q + h * e, v)[0] - arm.task(q - h * e, v)[0]) / (2 * h) for e in np.eye(3)]
+    )
     np.testing.assert_allclose(J, Jn, atol=1e-8)
     Jd = arm.task_jacobian_dot(q, v)
     Jdn = (arm.task(q + h * v, v)[1] - arm.task(q - h * v, v)[1]) / (2 * h)
@@ -170,7 +176,7 @@ def test_compiled_kernels_equal_their_python_source():
     outs = [[np.zeros((nl, 6)) for _ in range(3)] for _ in range(2)]
     A.fluid_wrenches_kernel(*args, *outs[0])
     A.fluid_wrenches_kernel.py_func(*args, *outs[1])
-    for a, b in zip(*outs):
+    for a, b in zip(*outs, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
     Jj = rng.normal(size=(nl, 6, n))
     h1, h2 = np.zeros((n, n)), np.zeros((n, n))

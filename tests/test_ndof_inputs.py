@@ -69,26 +69,37 @@ def test_link_in_urdf_not_in_yaml(arm_dir):
     _raises(arm_dir, "hydro.yaml", "'link3'", "no hydrodynamics block")
 
 
-@pytest.mark.parametrize("field,old,new", [
-    ("radius", "radius: 0.02\n    length: 0.15\n    axis: x\n    center_of_buoyancy: [0.075", 
-     "radius: -0.02\n    length: 0.15\n    axis: x\n    center_of_buoyancy: [0.075"),
-    ("length", "length: 0.08", "length: 0.0"),
-    ("volume", "axis: z", "axis: z\n    volume: -1.0e-4"),
-    ("linear_drag", "linear_drag: [0.05, 0.05, 0.05, 0.001, 0.001, 0.001]\n  link2",
-     "linear_drag: [0.05, 0.05]\n  link2"),
-    ("axis", "axis: z", "axis: w"),
-])
+@pytest.mark.parametrize(
+    "field,old,new",
+    [
+        (
+            "radius",
+            "radius: 0.02\n    length: 0.15\n    axis: x\n    center_of_buoyancy: [0.075",
+            "radius: -0.02\n    length: 0.15\n    axis: x\n    center_of_buoyancy: [0.075",
+        ),
+        ("length", "length: 0.08", "length: 0.0"),
+        ("volume", "axis: z", "axis: z\n    volume: -1.0e-4"),
+        (
+            "linear_drag",
+            "linear_drag: [0.05, 0.05, 0.05, 0.001, 0.001, 0.001]\n  link2",
+            "linear_drag: [0.05, 0.05]\n  link2",
+        ),
+        ("axis", "axis: z", "axis: w"),
+    ],
+)
 def test_bad_field_names_file_link_field(arm_dir, field, old, new):
     _edit(arm_dir / "hydro.yaml", old, new)
     _raises(arm_dir, "hydro.yaml", "link", field)
 
 
 def test_general_added_mass_checked(arm_dir):
-    block = ("  link1:\n    added_mass: [[1,0,0,0,0,0],[0,1,0,0,0,0],[0,0,1,0,0,0],[0,0,0,1,0,0],"
-             "[0,0,0,0,1,0],[0,0,0,0,0,{x}]]\n    volume: {v}\n")
+    block = (
+        "  link1:\n    added_mass: [[1,0,0,0,0,0],[0,1,0,0,0,0],[0,0,1,0,0,0],[0,0,0,1,0,0],"
+        "[0,0,0,0,1,0],[0,0,0,0,0,{x}]]\n    volume: {v}\n"
+    )
     text = (arm_dir / "hydro.yaml").read_text()
     head, tail = text.split("  link1:\n", 1)
-    tail = tail[tail.index("  link2:"):]
+    tail = tail[tail.index("  link2:") :]
     (arm_dir / "hydro.yaml").write_text(head + block.format(x=-5, v=1e-4) + tail)
     _raises(arm_dir, "'link1'", "added_mass", "positive semi-definite")
     (arm_dir / "hydro.yaml").write_text(head + block.format(x=1, v=0) + tail)

@@ -17,7 +17,8 @@ def _mj(arm):
     xml = arm.urdf.read_text().replace(
         f'<robot name="{name}">',
         f'<robot name="{name}"><mujoco><compiler fusestatic="false" discardvisual="true" '
-        'balanceinertia="false" inertiafromgeom="false"/></mujoco>')
+        'balanceinertia="false" inertiafromgeom="false"/></mujoco>',
+    )
     m = mujoco.MjModel.from_xml_string(xml)
     m.opt.gravity[:] = arm.g
     return m, mujoco.MjData(m)
@@ -43,6 +44,8 @@ def test_rigid_body_matches_mujoco(name):
         H = arm.mass_matrix(q, s_A=0.0)
         scale = np.abs(H).max()
         np.testing.assert_allclose(M, H, atol=1e-12 * scale)
-        np.testing.assert_allclose(d.qfrc_bias, pin.rnea(arm.model, arm.data, q, v, 0 * v), atol=1e-10 * scale)
+        np.testing.assert_allclose(
+            d.qfrc_bias, pin.rnea(arm.model, arm.data, q, v, 0 * v), atol=1e-10 * scale
+        )
         a_pin = pin.aba(arm.model, arm.data, q, v, tau)
         np.testing.assert_allclose(d.qacc, a_pin, rtol=1e-8, atol=1e-8)

@@ -31,9 +31,12 @@ def test_regressor_times_nominal_parameters(name):
         ref = H @ a_r + C @ v_r + G + D + arm.friction(v)
         np.testing.assert_allclose(Y @ reg.theta_nominal, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
         # the one-velocity case is inverse dynamics itself
-        np.testing.assert_allclose(reg.columns_actual(q, v, a_r) @ reg.theta_nominal,
-                                   arm.inverse_dynamics(q, v, a_r, Fluid()), rtol=1e-9,
-                                   atol=1e-9 * np.abs(ref).max())
+        np.testing.assert_allclose(
+            reg.columns_actual(q, v, a_r) @ reg.theta_nominal,
+            arm.inverse_dynamics(q, v, a_r, Fluid()),
+            rtol=1e-9,
+            atol=1e-9 * np.abs(ref).max(),
+        )
 
 
 def test_regressor_is_linear_in_each_group():
@@ -99,11 +102,18 @@ def planar_closed_form():
     Cm = sp.zeros(2, 2)
     for i in range(2):
         for j in range(2):
-            Cm[i, j] = sum(sp.Rational(1, 2) * (sp.diff(H[i, j], qv[k]) + sp.diff(H[i, k], qv[j])
-                                                - sp.diff(H[j, k], qv[i])) * dv[k] for k in range(2))
+            Cm[i, j] = sum(
+                sp.Rational(1, 2)
+                * (sp.diff(H[i, j], qv[k]) + sp.diff(H[i, k], qv[j]) - sp.diff(H[j, k], qv[i]))
+                * dv[k]
+                for k in range(2)
+            )
     G = sp.Matrix([sp.diff(U, x) for x in qv])
-    return (sp.lambdify((q1, q2), H, "numpy"), sp.lambdify((q1, q2, d1, d2), Cm, "numpy"),
-            sp.lambdify((q1, q2), G, "numpy"))
+    return (
+        sp.lambdify((q1, q2), H, "numpy"),
+        sp.lambdify((q1, q2, d1, d2), Cm, "numpy"),
+        sp.lambdify((q1, q2), G, "numpy"),
+    )
 
 
 def test_planar_regressor_matches_sympy_closed_form(planar_closed_form):
@@ -115,7 +125,12 @@ def test_planar_regressor_matches_sympy_closed_form(planar_closed_form):
     for _ in range(5):
         q, v, v_r, a_r = (rng.normal(size=2) for _ in range(4))
         Y = reg.columns(q, v, v_r, a_r)[:, rig]
-        ref = (np.array(Hf(*q), float) @ a_r + np.array(Cf(*q, *v), float) @ v_r
-               + np.array(Gf(*q), float).ravel())
+        ref = (
+            np.array(Hf(*q), float) @ a_r
+            + np.array(Cf(*q, *v), float) @ v_r
+            + np.array(Gf(*q), float).ravel()
+        )
         np.testing.assert_allclose(Y @ reg.theta_nominal[rig], ref, rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(arm.mass_matrix(q, s_A=0.0), np.array(Hf(*q), float), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            arm.mass_matrix(q, s_A=0.0), np.array(Hf(*q), float), rtol=1e-12, atol=1e-12
+        )

@@ -4,7 +4,6 @@ against master friction, the FAMILY interface the CLI uses, divergence and singu
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -60,8 +59,15 @@ def test_trajectory_signals_metrics_figures(current_run):
         for i in range(n):
             assert traj[f"{p}_{i}"].shape == traj.t.shape
     json.dumps(traj.metrics)
-    for key in ("rms_pos_error", "max_pos_error", "rms_force_error", "max_force_error", "peak_tau_s",
-                "contact_intervals", "diverged"):
+    for key in (
+        "rms_pos_error",
+        "max_pos_error",
+        "rms_force_error",
+        "max_force_error",
+        "peak_tau_s",
+        "contact_intervals",
+        "diverged",
+    ):
         assert key in traj.metrics
     if arm == "alpha3":
         figs = FAMILY.figures(traj)
@@ -84,21 +90,31 @@ def test_composite_adaptation_helps_in_contact():
 def test_dob_reduces_master_friction_felt():
     """Sec. 4: with the DOB, raising the master's seal friction tenfold barely changes what the operator
     feels (f_h) or where the hand goes; without it, it does (by a hundred times more)."""
+
     def run(dob, friction):
-        tr = simulate("alpha3-free", **{"sim.t_final": 2.0, "dob.enabled": dob,
-                                        "master.friction_scale": friction})
+        tr = simulate(
+            "alpha3-free", **{"sim.t_final": 2.0, "dob.enabled": dob, "master.friction_scale": friction}
+        )
         keep = tr.t >= 0.5
         return np.column_stack([tr[f"f_h_{i}"] for i in range(3)])[keep]
 
-    felt = {dob: np.sqrt(np.mean(np.sum((run(dob, 10.0) - run(dob, 0.0)) ** 2, axis=1)))
-            for dob in (True, False)}
+    felt = {
+        dob: np.sqrt(np.mean(np.sum((run(dob, 10.0) - run(dob, 0.0)) ** 2, axis=1))) for dob in (True, False)
+    }
     assert felt[True] < 0.05 * felt[False]
-    assert felt[True] < 0.02          # N, against ~1 N without the observer
+    assert felt[True] < 0.02  # N, against ~1 N without the observer
 
 
 def test_family_interface_and_rerun_from_toml(tmp_path):
-    assert {"planar2-free", "planar2-contact", "planar2-intermittent", "oberon3-contact", "oberon3-current",
-            "alpha3-contact", "alpha3-current"} <= set(FAMILY.scenarios)
+    assert {
+        "planar2-free",
+        "planar2-contact",
+        "planar2-intermittent",
+        "oberon3-contact",
+        "oberon3-current",
+        "alpha3-contact",
+        "alpha3-current",
+    } <= set(FAMILY.scenarios)
     assert all(isinstance(v, str) and v for v in FAMILY.scenarios.values())
     cfg = FAMILY.resolve("planar2-intermittent", overrides={"sim.t_final": 0.05})
     a = FAMILY.simulate_config(cfg, "planar2-intermittent")
@@ -112,7 +128,10 @@ def test_family_interface_and_rerun_from_toml(tmp_path):
 
 def test_divergence_raises_with_the_samples_so_far():
     # K_d 30x beyond the sampled-loop limit 2 m / T of alpha3's task space (MODEL.md)
-    with pytest.raises(SimulationDiverged) as exc:
+    with (
+        pytest.raises(SimulationDiverged) as exc,
+        pytest.warns(UserWarning, match="discrete stability limit"),
+    ):
         simulate("alpha3-free", **{"asmc.K_d": 8000.0, "sim.t_final": 1.0, "sim.state_limit": 1e3})
     err = exc.value
     assert 0.0 < err.t < 1.0 and err.trajectory is not None

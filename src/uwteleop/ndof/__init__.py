@@ -16,5 +16,15 @@ from .arm import Arm, Fluid, load_arm
 from .config import NdofConfig
 from .scenarios import FAMILY, SCENARIOS, figures, resolve, simulate, simulate_config
 
-__all__ = ["Arm", "Fluid", "load_arm", "NdofConfig", "FAMILY", "SCENARIOS", "figures", "resolve",
-           "simulate", "simulate_config"]
+__all__ = [
+    "Arm",
+    "Fluid",
+    "load_arm",
+    "NdofConfig",
+    "FAMILY",
+    "SCENARIOS",
+    "figures",
+    "resolve",
+    "simulate",
+    "simulate_config",
+]

@@ -37,8 +37,17 @@ from numba import njit
 
 from ..errors import ConfigError
 
-__all__ = ["Arm", "Fluid", "load_arm", "preset_dir", "PRESETS", "cylinder_added_mass",
-           "cylinder_quadratic_drag", "fluid_wrenches_kernel", "solve_kernel"]
+__all__ = [
+    "Arm",
+    "Fluid",
+    "load_arm",
+    "preset_dir",
+    "PRESETS",
+    "cylinder_added_mass",
+    "cylinder_quadratic_drag",
+    "fluid_wrenches_kernel",
+    "solve_kernel",
+]
 
 DATA = Path(__file__).parent / "data"
 PRESETS = ("planar2", "oberon3", "alpha3", "planar2_master", "phantom3")
@@ -90,8 +99,9 @@ def cylinder_added_mass(rho: float, r: float, L: float, axis: str = "z") -> np.n
     return np.diag(np.concatenate([lin, ang]))
 
 
-def cylinder_quadratic_drag(rho: float, r: float, L: float, cd: float, cd_axial: float,
-                            axis: str = "z") -> np.ndarray:
+def cylinder_quadratic_drag(
+    rho: float, r: float, L: float, cd: float, cd_axial: float, axis: str = "z"
+) -> np.ndarray:
     """Diagonal quadratic drag (6,) of a cylinder: force = -D |v| v per component.
 
     transverse 1/2 rho C_d (2 r L) (side area 2 r L, MODEL.md), axial 1/2 rho C_ax pi r^2, rotation
@@ -142,7 +152,8 @@ def fluid_wrenches_kernel(V, Acc, Rj, A, Rjh, MA, Dl, Dq, rhoV, v_c, g, WA, WB, 
             for k in range(6):
                 s += MA[l, i, k] * vh[k]
             p[i] = s
-        # momentum rate: M_A a + v x* (M_A v);  v = [u; om], h = [h_f; h_n]:  v x* h = [om x h_f; u x h_f + om x h_n]
+        # momentum rate M_A a + v x* (M_A v);  v = [u; om], h = [h_f; h_n]:
+        #   v x* h = [om x h_f; u x h_f + om x h_n]
         u0, u1, u2, o0, o1, o2 = vh[0], vh[1], vh[2], vh[3], vh[4], vh[5]
         cf0 = o1 * p[2] - o2 * p[1]
         cf1 = o2 * p[0] - o0 * p[2]
@@ -176,7 +187,7 @@ def fluid_wrenches_kernel(V, Acc, Rj, A, Rjh, MA, Dl, Dq, rhoV, v_c, g, WA, WB, 
                 cw += r_ki * v_c[k]
             w[i] = -rhoV[l] * bw
             w[i + 3] = 0.0
-            p[i] = vh[i] - cw          # relative linear velocity (reuses p)
+            p[i] = vh[i] - cw  # relative linear velocity (reuses p)
             p[i + 3] = vh[i + 3]
         _back(A, l, w, WB)
         for i in range(6):
@@ -311,8 +322,18 @@ def _number(file, where, value, *, positive=False, nonneg=False):
     return float(value)
 
 
-_CYL_KEYS = {"type", "radius", "length", "axis", "center_of_buoyancy", "volume", "drag_coefficient",
-             "axial_drag_coefficient", "linear_drag", "quadratic_drag"}
+_CYL_KEYS = {
+    "type",
+    "radius",
+    "length",
+    "axis",
+    "center_of_buoyancy",
+    "volume",
+    "drag_coefficient",
+    "axial_drag_coefficient",
+    "linear_drag",
+    "quadratic_drag",
+}
 _GEN_KEYS = {"added_mass", "linear_drag", "quadratic_drag", "volume", "center_of_buoyancy"}
 
 
@@ -325,8 +346,11 @@ def _link_hydro(file, name, block, rho):
     if kind == "cylinder":
         unknown = set(block) - _CYL_KEYS
         if unknown:
-            raise _err(file, f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
-                             + ", ".join(sorted(_CYL_KEYS)))
+            raise _err(
+                file,
+                f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
+                + ", ".join(sorted(_CYL_KEYS)),
+            )
         for key in ("radius", "length"):
             if key not in block:
                 raise _err(file, f"{where}: missing field {key!r} (type: cylinder)")
@@ -335,46 +359,68 @@ def _link_hydro(file, name, block, rho):
         axis = block.get("axis", "z")
         if axis not in _AXES:
             raise _err(file, f"{where}, field axis = {axis!r}: must be one of x, y, z")
-        cd = _number(file, f"{where}, field drag_coefficient", block.get("drag_coefficient", 1.2),
-                     nonneg=True)
-        cda = _number(file, f"{where}, field axial_drag_coefficient",
-                      block.get("axial_drag_coefficient", 0.2), nonneg=True)
+        cd = _number(
+            file, f"{where}, field drag_coefficient", block.get("drag_coefficient", 1.2), nonneg=True
+        )
+        cda = _number(
+            file,
+            f"{where}, field axial_drag_coefficient",
+            block.get("axial_drag_coefficient", 0.2),
+            nonneg=True,
+        )
         M_A = cylinder_added_mass(rho, r, L, axis)
         Dq = cylinder_quadratic_drag(rho, r, L, cd, cda, axis)
         if "quadratic_drag" in block:
             Dq = _numbers(file, f"{where}, field quadratic_drag", block["quadratic_drag"], 6, nonneg=True)
-        Dl = (_numbers(file, f"{where}, field linear_drag", block["linear_drag"], 6, nonneg=True)
-              if "linear_drag" in block else np.zeros(6))
+        Dl = (
+            _numbers(file, f"{where}, field linear_drag", block["linear_drag"], 6, nonneg=True)
+            if "linear_drag" in block
+            else np.zeros(6)
+        )
         V = math.pi * r * r * L
         if "volume" in block:
             V = _number(file, f"{where}, field volume", block["volume"], positive=True)
     elif kind == "general":
         unknown = set(block) - _GEN_KEYS - {"type"}
         if unknown:
-            raise _err(file, f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
-                             + ", ".join(sorted(_GEN_KEYS)) + " (or type: cylinder)")
+            raise _err(
+                file,
+                f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: "
+                + ", ".join(sorted(_GEN_KEYS))
+                + " (or type: cylinder)",
+            )
         for key in ("added_mass", "volume"):
             if key not in block:
                 raise _err(file, f"{where}: missing field {key!r}")
         rows = block["added_mass"]
         if not isinstance(rows, (list, tuple)) or len(rows) != 6:
             raise _err(file, f"{where}, field added_mass: must be 6 rows of 6 numbers")
-        M_A = np.array([_numbers(file, f"{where}, field added_mass[{i}]", row, 6)
-                        for i, row in enumerate(rows)])
+        M_A = np.array(
+            [_numbers(file, f"{where}, field added_mass[{i}]", row, 6) for i, row in enumerate(rows)]
+        )
         if not np.allclose(M_A, M_A.T, rtol=1e-9, atol=1e-12):
             raise _err(file, f"{where}, field added_mass: must be symmetric")
         if np.linalg.eigvalsh(M_A).min() < -1e-9 * max(1.0, np.abs(M_A).max()):
             raise _err(file, f"{where}, field added_mass: must be positive semi-definite")
         M_A = 0.5 * (M_A + M_A.T)
-        Dl = (_numbers(file, f"{where}, field linear_drag", block["linear_drag"], 6, nonneg=True)
-              if "linear_drag" in block else np.zeros(6))
-        Dq = (_numbers(file, f"{where}, field quadratic_drag", block["quadratic_drag"], 6, nonneg=True)
-              if "quadratic_drag" in block else np.zeros(6))
+        Dl = (
+            _numbers(file, f"{where}, field linear_drag", block["linear_drag"], 6, nonneg=True)
+            if "linear_drag" in block
+            else np.zeros(6)
+        )
+        Dq = (
+            _numbers(file, f"{where}, field quadratic_drag", block["quadratic_drag"], 6, nonneg=True)
+            if "quadratic_drag" in block
+            else np.zeros(6)
+        )
         V = _number(file, f"{where}, field volume", block["volume"], positive=True)
     else:
         raise _err(file, f"{where}, field type = {kind!r}: must be cylinder (or leave it out)")
-    cob = (_numbers(file, f"{where}, field center_of_buoyancy", block["center_of_buoyancy"], 3)
-           if "center_of_buoyancy" in block else np.zeros(3))
+    cob = (
+        _numbers(file, f"{where}, field center_of_buoyancy", block["center_of_buoyancy"], 3)
+        if "center_of_buoyancy" in block
+        else np.zeros(3)
+    )
     return M_A, Dl, Dq, V, cob
 
 
@@ -406,7 +452,9 @@ def _urdf_link_masses(urdf: Path) -> dict:
         try:
             out[link.get("name")] = float(m.get("value")) if m is not None else 0.0
         except (TypeError, ValueError):
-            raise ConfigError(f"{urdf}: link {link.get('name')!r}, field inertial/mass: not a number") from None
+            raise ConfigError(
+                f"{urdf}: link {link.get('name')!r}, field inertial/mass: not a number"
+            ) from None
     return out
 
 
@@ -416,14 +464,17 @@ def _build_model(urdf: Path) -> pin.Model:
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with the parser's message
-        raise ConfigError(f"{urdf}: not a valid URDF: {str(exc).strip().splitlines()[0] if str(exc) else exc}") \
-            from None
+        raise ConfigError(
+            f"{urdf}: not a valid URDF: {str(exc).strip().splitlines()[0] if str(exc) else exc}"
+        ) from None
     if model.nv == 0:
         raise ConfigError(f"{urdf}: the URDF has no moving joint")
     for j in range(1, model.njoints):
         if model.joints[j].nq != model.joints[j].nv or model.joints[j].nv != 1:
-            raise ConfigError(f"{urdf}: joint {model.names[j]!r} is not a 1-DOF revolute/prismatic joint "
-                              f"(nq = {model.joints[j].nq}); use type revolute (with limits) or prismatic")
+            raise ConfigError(
+                f"{urdf}: joint {model.names[j]!r} is not a 1-DOF revolute/prismatic joint "
+                f"(nq = {model.joints[j].nq}); use type revolute (with limits) or prismatic"
+            )
     return model
 
 
@@ -458,8 +509,11 @@ class Arm:
         allowed_top = {"medium", "fluid_density", "task", "links"}
         unknown = set(d) - allowed_top
         if unknown:
-            raise _err(hf, f"unknown top-level field(s) {', '.join(sorted(unknown))}; allowed: "
-                           + ", ".join(sorted(allowed_top)))
+            raise _err(
+                hf,
+                f"unknown top-level field(s) {', '.join(sorted(unknown))}; allowed: "
+                + ", ".join(sorted(allowed_top)),
+            )
         medium = d.get("medium", "water")
         if medium not in ("water", "air"):
             raise _err(hf, f"field medium = {medium!r}: must be water or air")
@@ -483,19 +537,24 @@ class Arm:
         if not isinstance(axes, list) or not all(a in _AXES for a in axes) or len(set(axes)) != len(axes):
             raise _err(hf, f"task, field axes = {axes!r}: must be distinct names among x, y, z")
         if len(axes) != model.nv:
-            raise _err(hf, f"task, field axes = {axes!r}: {len(axes)} task axes for {model.nv} joints gives a "
-                           f"non-square Jacobian ({len(axes)}x{model.nv}); the task-space controller of eq. (3) "
-                           "needs as many task axes as joints")
-        q0 = (_numbers(hf, "task, field q0", task["q0"], model.nv) if "q0" in task
-              else np.zeros(model.nv))
+            raise _err(
+                hf,
+                f"task, field axes = {axes!r}: {len(axes)} task axes for {model.nv} joints gives a "
+                f"non-square Jacobian ({len(axes)}x{model.nv}); the task-space controller of eq. (3) "
+                "needs as many task axes as joints",
+            )
+        q0 = _numbers(hf, "task, field q0", task["q0"], model.nv) if "q0" in task else np.zeros(model.nv)
         # -- links ---------------------------------------------------------------------------------
         links = d.get("links", {})
         if links is None:
             links = {}
         if not isinstance(links, dict):
             raise _err(hf, f"field links: must be a mapping link name -> fields, got {links!r}")
-        bodies = {model.frames[i].name: i for i in range(model.nframes)
-                  if model.frames[i].type == pin.FrameType.BODY}
+        bodies = {
+            model.frames[i].name: i
+            for i in range(model.nframes)
+            if model.frames[i].type == pin.FrameType.BODY
+        }
         if medium == "air" and links:
             raise _err(hf, f"medium = air but links are given ({', '.join(links)}); remove them or use water")
         for name in links:
@@ -508,21 +567,24 @@ class Arm:
                 if fr.parentJoint == 0 or name in links:
                     continue
                 if masses.get(name, 0.0) > 0.0:
-                    raise _err(hf, f"link {name!r} of {self.urdf.name} (mass {masses[name]:g} kg) has no "
-                                   "hydrodynamics block; add one under links (every moving link in water)")
+                    raise _err(
+                        hf,
+                        f"link {name!r} of {self.urdf.name} (mass {masses[name]:g} kg) has no "
+                        "hydrodynamics block; add one under links (every moving link in water)",
+                    )
         names, MA, Dl, Dq, rhoV, A, Rjh, joints, cobs = [], [], [], [], [], [], [], [], []
         for name, block in links.items():
             M_A, dl, dq, V, cob = _link_hydro(hf, name, block, rho)
             fr = model.frames[bodies[name]]
             if fr.parentJoint == 0:
                 raise _err(hf, f"link {name!r} is fixed to the base: its hydrodynamics would do nothing")
-            jMh = fr.placement * pin.SE3(np.eye(3), cob)          # joint frame -> hydrodynamic frame
+            jMh = fr.placement * pin.SE3(np.eye(3), cob)  # joint frame -> hydrodynamic frame
             names.append(name)
             MA.append(M_A)
             Dl.append(dl)
             Dq.append(dq)
             rhoV.append(rho * V)
-            A.append(jMh.inverse().action)                          # v_h = A v_j
+            A.append(jMh.inverse().action)  # v_h = A v_j
             Rjh.append(jMh.rotation.copy())
             joints.append(fr.parentJoint)
             cobs.append(jMh)
@@ -543,7 +605,8 @@ class Arm:
         if payload > 0.0:
             tf = model.frames[self.task_frame]
             model.inertias[tf.parentJoint] = model.inertias[tf.parentJoint] + pin.Inertia(
-                payload, tf.placement.translation, np.eye(3) * 1e-6 * payload)
+                payload, tf.placement.translation, np.eye(3) * 1e-6 * payload
+            )
         self.model = model
         self.data = model.createData()
         self.n = model.nv
@@ -573,8 +636,9 @@ class Arm:
     # ---------------------------------------------------------------------------------------------
     def rigid_parameters(self) -> np.ndarray:
         """Rigid-body parameters (10 per joint body, Pinocchio's order), the theta of Y0 theta = rnea."""
-        return np.concatenate([self.model.inertias[j].toDynamicParameters()
-                               for j in range(1, self.model.njoints)])
+        return np.concatenate(
+            [self.model.inertias[j].toDynamicParameters() for j in range(1, self.model.njoints)]
+        )
 
     def friction(self, v: np.ndarray, s_F: float = 1.0) -> np.ndarray:
         """Seal friction F(v) = s_F (b v + F_c tanh(v / v_eps)) [N m] (eq. 1's F, smooth sign)."""
@@ -588,9 +652,22 @@ class Arm:
             self._V[l] = d.v[j].vector
             self._Acc[l] = d.a[j].vector
             self._Rj[l] = d.oMi[j].rotation
-        fluid_wrenches_kernel(self._V, self._Acc, self._Rj, self.A, self.Rjh, self.MA, self.Dl, self.Dq,
-                              self.rhoV, np.asarray(fluid.v_c, dtype=float), self.g,
-                              self._WA, self._WB, self._WD)
+        fluid_wrenches_kernel(
+            self._V,
+            self._Acc,
+            self._Rj,
+            self.A,
+            self.Rjh,
+            self.MA,
+            self.Dl,
+            self.Dq,
+            self.rhoV,
+            np.asarray(fluid.v_c, dtype=float),
+            self.g,
+            self._WA,
+            self._WB,
+            self._WD,
+        )
 
     def inverse_dynamics(self, q, v, a, fluid: Fluid = STILL) -> np.ndarray:
         """tau = H a + C v + G + F + D of eq. (1) (no contact): rigid body by ``rnea`` with the fluid
@@ -602,7 +679,7 @@ class Arm:
             if self._unique_joints:
                 for l, j in enumerate(self.hydro_joints):
                     fext[j] = pin.Force(W[l])
-            else:   # several hydrodynamic links on one joint body (merged by fixed joints): sum them
+            else:  # several hydrodynamic links on one joint body (merged by fixed joints): sum them
                 for j in set(self.hydro_joints):
                     fext[j] = pin.Force.Zero()
                 for l, j in enumerate(self.hydro_joints):
@@ -616,8 +693,9 @@ class Arm:
         """Local joint Jacobians (nl, 6, n) of the hydrodynamic links' joints (into scratch)."""
         pin.computeJointJacobians(self.model, self.data, q)
         for l, j in enumerate(self.hydro_joints):
-            self._Jj[l] = pin.getJointJacobian(self.model, self.data, j,
-                                               pin.ReferenceFrame.LOCAL).reshape(6, self.n)
+            self._Jj[l] = pin.getJointJacobian(self.model, self.data, j, pin.ReferenceFrame.LOCAL).reshape(
+                6, self.n
+            )
         return self._Jj
 
     def mass_matrix(self, q, s_A: float = 1.0) -> np.ndarray:
@@ -644,7 +722,8 @@ class Arm:
         return solve_kernel(self.mass_matrix(q, fluid.s_A), tau - b)
 
     def coriolis_matrix(self, q, v, fluid: Fluid = STILL) -> np.ndarray:
-        """C(q, v) with added mass, Christoffel-consistent, by polarization of c(q, v) = ID(q, v, 0) - ID(q, 0, 0)
+        """C(q, v) with added mass, Christoffel-consistent, by polarization of
+        c(q, v) = ID(q, v, 0) - ID(q, 0, 0)
         with drag and friction off: C(q, v) w = 1/2 [c(v + w) - c(v) - c(w)] (MODEL.md)."""
         f = Fluid(s_A=fluid.s_A, s_B=fluid.s_B, s_D=0.0, s_F=0.0)
         z = self._zero
@@ -654,8 +733,9 @@ class Arm:
         for j in range(self.n):
             e = np.zeros(self.n)
             e[j] = 1.0
-            C[:, j] = 0.5 * (self.inverse_dynamics(q, v + e, z, f) - g0 - cv
-                             - (self.inverse_dynamics(q, e, z, f) - g0))
+            C[:, j] = 0.5 * (
+                self.inverse_dynamics(q, v + e, z, f) - g0 - cv - (self.inverse_dynamics(q, e, z, f) - g0)
+            )
         return C
 
     def energy(self, q, v, fluid: Fluid = STILL) -> float:
@@ -669,7 +749,7 @@ class Arm:
         return 0.5 * float(v @ H @ v) + U
 
     def task(self, q, v):
-        """Task-space kinematics of the tool point: x (n,), J (n, n), Jdot v (n,) (world-aligned, task axes)."""
+        """Task-space kinematics of the tool point: x (n,), J (n, n), Jdot v (n,) (world-aligned axes)."""
         m, d, f = self.model, self.data, self.task_frame
         pin.forwardKinematics(m, d, q, v, self._zero)
         pin.computeJointJacobians(m, d, q)

@@ -24,8 +24,17 @@ import tomli_w
 from ..errors import ConfigError
 from ..params import P, _Section
 
-__all__ = ["NdofConfig", "ArmParams", "OperatorParams", "MasterParams", "DOBParams", "SlaveParams",
-           "EnvironmentParams", "ASMCParams", "SimParams"]
+__all__ = [
+    "NdofConfig",
+    "ArmParams",
+    "OperatorParams",
+    "MasterParams",
+    "DOBParams",
+    "SlaveParams",
+    "EnvironmentParams",
+    "ASMCParams",
+    "SimParams",
+]
 
 SLAVE_PRESETS = ("planar2", "oberon3", "alpha3")
 MASTER_PRESETS = ("planar2_master", "phantom3")
@@ -45,7 +54,7 @@ class _NSection(_Section):
 
 @dataclass(frozen=True)
 class ArmParams(_NSection):
-    """Which arms: a preset shipped in ``uwteleop/ndof/data`` or a folder with ``arm.urdf`` + ``hydro.yaml``."""
+    """Which arms: a preset of ``uwteleop/ndof/data`` or a folder with ``arm.urdf`` + ``hydro.yaml``."""
 
     SECTION = "arm"
     slave: str = P("oberon3", "", "slave arm preset", choices=SLAVE_PRESETS)
@@ -70,8 +79,12 @@ class OperatorParams(_Section):
     m_op: float = P(0.2, "kg", "hand mass per axis (ours)", ge=0.0)
     b_op: float = P(5.0, "N s/m", "hand damping per axis (ours)", ge=0.0)
     k_op: float = P(200.0, "N/m", "hand stiffness per axis (ours)", ge=0.0)
-    f_op_variant: str = P("literal", "", "reading of the garbled sine term of f_op* (MODEL.md)",
-                          choices=("literal", "pi_t_over_4", "zero"))
+    f_op_variant: str = P(
+        "literal",
+        "",
+        "reading of the garbled sine term of f_op* (MODEL.md)",
+        choices=("literal", "pi_t_over_4", "zero"),
+    )
     f_op_amp1: tuple = P((2.0, 1.0, -2.0), "N", "A1 per axis, the 1 - cos(pi t/2) term (ours)")
     f_op_amp2: tuple = P((1.0, 1.0, 0.5), "N", "A2 per axis, the two sine terms (ours)")
 
@@ -164,22 +177,25 @@ class ASMCParams(_Section):
     SECTION = "asmc"
     Lambda: float = P(20.0, "1/s", "sliding-surface slope (ours; paper 70 for its 1-DOF)", gt=0.0)
     K_d: float = P(300.0, "N s/m", "sliding-variable gain, task space (ours)", ge=0.0)
-    Gamma: tuple = P((0.05, 0.5, 0.5, 0.5, 0.5), "", "adaptation gains per group (ours)", ge=0.0,
-                     length=5)
-    Gamma_e: tuple = P((0.0, 20.0, 2000.0, 200.0), "", "environment adaptation gains (paper's 20, 2000)",
-                       ge=0.0, length=4)
+    Gamma: tuple = P((0.05, 0.5, 0.5, 0.5, 0.5), "", "adaptation gains per group (ours)", ge=0.0, length=5)
+    Gamma_e: tuple = P(
+        (0.0, 20.0, 2000.0, 200.0), "", "environment adaptation gains (paper's 20, 2000)", ge=0.0, length=4
+    )
     Omega: tuple = P((20.0, 0.0, 0.0), "", "switching-gain learning rates (ours)", ge=0.0, length=3)
     eta_hat0: tuple = P((0.0, 0.0, 0.0), "", "initial switching gains (ours)", ge=0.0, length=3)
     eps: float = P(0.02, "m/s", "boundary layer of sat(phi/eps) and dead zone of eta (ours)", gt=0.0)
     composite: bool = P(True, "", "use the prediction-error term W^T E_w of eq. (20) (paper)")
     lambda_f: float = P(100.0, "rad/s", "filter bandwidth of W and tau_f, eqs. (24)-(25) (paper)", gt=0.0)
-    a_m_source: str = P("exact", "", "master acceleration in the reference (ours)",
-                        choices=("exact", "filtered"))
+    a_m_source: str = P(
+        "exact", "", "master acceleration in the reference (ours)", choices=("exact", "filtered")
+    )
     lambda_a: float = P(200.0, "rad/s", "bandwidth of the filtered derivative of v_m (ours)", gt=0.0)
-    damping: float = P(0.01, "m", "damped least squares at singularities, J^T (J J^T + d^2 I)^-1 (ours)",
-                       gt=0.0)
-    sigma_warn: float = P(0.02, "m", "warn when the smallest singular value of J_s falls below (ours)",
-                          gt=0.0)
+    damping: float = P(
+        0.01, "m", "damped least squares at singularities, J^T (J J^T + d^2 I)^-1 (ours)", gt=0.0
+    )
+    sigma_warn: float = P(
+        0.02, "m", "warn when the smallest singular value of J_s falls below (ours)", gt=0.0
+    )
 
 
 @dataclass(frozen=True)
@@ -221,8 +237,9 @@ def split_key(key: str) -> tuple[str, str]:
         raise ConfigError(f"key {key!r}: unknown section {parts[0]!r}; allowed: " + ", ".join(_SECTIONS))
     names = {f.name for f in dataclasses.fields(_SECTIONS[parts[0]])}
     if parts[1] not in names:
-        raise ConfigError(f"unknown key {parts[0]}.{parts[1]}; allowed keys in [{parts[0]}]: "
-                          + ", ".join(sorted(names)))
+        raise ConfigError(
+            f"unknown key {parts[0]}.{parts[1]}; allowed keys in [{parts[0]}]: " + ", ".join(sorted(names))
+        )
     return parts[0], parts[1]
 
 
@@ -246,31 +263,41 @@ class NdofConfig:
         if self.sim.t_final / T > 1.0e7:
             raise ConfigError(f"sim.t_final / sim.T = {self.sim.t_final / T:.3g}: must be <= 1e7 samples")
         if self.dob.enabled and self.dob.tau_c < 2.0 * T:
-            raise ConfigError(f"dob.tau_c = {self.dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
-                              "(a Q filter as fast as the sampling is no observer, MODEL.md)")
+            raise ConfigError(
+                f"dob.tau_c = {self.dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
+                "(a Q filter as fast as the sampling is no observer, MODEL.md)"
+            )
         nrm = math.sqrt(sum(c * c for c in self.environment.normal))
         if self.environment.enabled and not nrm > 0.0:
-            raise ConfigError(f"environment.normal = {list(self.environment.normal)!r}: must be a non-zero vector")
+            raise ConfigError(
+                f"environment.normal = {list(self.environment.normal)!r}: must be a non-zero vector"
+            )
 
     def check_dof(self, n_slave: int, n_master: int) -> None:
         """Per-axis arrays must have one entry per task axis; master and slave must have the same task."""
         if n_slave != n_master:
-            raise ConfigError(f"arm: the slave has {n_slave} task axes and the master {n_master}; "
-                              "they must be equal (e.g. planar2 with planar2_master)")
+            raise ConfigError(
+                f"arm: the slave has {n_slave} task axes and the master {n_master}; "
+                "they must be equal (e.g. planar2 with planar2_master)"
+            )
         for key in PER_AXIS:
             v = self.get(key)
             if len(v) != n_slave:
-                raise ConfigError(f"{key} = {list(v)!r}: must have {n_slave} entries, one per task axis of "
-                                  f"the {n_slave}-DOF arm")
+                raise ConfigError(
+                    f"{key} = {list(v)!r}: must have {n_slave} entries, one per task axis of "
+                    f"the {n_slave}-DOF arm"
+                )
 
     # -- dict / TOML (as uwteleop.params.Config) ---------------------------------------------------
     @classmethod
-    def from_dict(cls, d: dict) -> "NdofConfig":
+    def from_dict(cls, d: dict) -> NdofConfig:
         if not isinstance(d, dict):
             raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
         for name in d:
             if name not in _SECTIONS:
-                raise ConfigError(f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS))
+                raise ConfigError(
+                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
+                )
             if not isinstance(d[name], dict):
                 raise ConfigError(f"[{name}] must be a table of keys, got {d[name]!r}")
         return cls(**{n: _SECTIONS[n].from_dict(d.get(n, {})) for n in _SECTIONS})
@@ -282,7 +309,7 @@ class NdofConfig:
         return tomli_w.dumps(self.to_dict())
 
     @classmethod
-    def from_toml(cls, path: str | Path, base: "NdofConfig | None" = None) -> "NdofConfig":
+    def from_toml(cls, path: str | Path, base: NdofConfig | None = None) -> NdofConfig:
         """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
         path = Path(path)
         try:
@@ -297,20 +324,22 @@ class NdofConfig:
             raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
         return (base or cls()).merged(d)
 
-    def merged(self, d: dict) -> "NdofConfig":
+    def merged(self, d: dict) -> NdofConfig:
         """A copy with the sections/keys of the nested dict ``d`` replaced."""
         if not isinstance(d, dict):
             raise ConfigError(f"a configuration must be a table of sections, got {d!r}")
         full = self.to_dict()
         for name, keys in d.items():
             if name not in _SECTIONS:
-                raise ConfigError(f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS))
+                raise ConfigError(
+                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
+                )
             if not isinstance(keys, dict):
                 raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
             full[name].update(keys)
         return NdofConfig.from_dict(full)
 
-    def with_overrides(self, overrides: dict[str, Any]) -> "NdofConfig":
+    def with_overrides(self, overrides: dict[str, Any]) -> NdofConfig:
         """A copy with dotted (or double-underscore) keys replaced: ``{"asmc.K_d": 50.0}``."""
         nested: dict[str, dict] = {}
         for key, value in (overrides or {}).items():

@@ -86,7 +86,7 @@ class Regressor:
         theta[self.groups["buoyancy"]] = 1.0
         theta[self.groups["drag"]] = 1.0
         theta[self.groups["friction"]] = np.concatenate([arm.damping, arm.coulomb])
-        self.theta_nominal = theta        # environment: unknown, 0
+        self.theta_nominal = theta  # environment: unknown, 0
         self._Z6 = np.zeros((nl, 6))
         self._WA = np.zeros((nl, 6))
         self._WB = np.zeros((nl, 6))
@@ -105,20 +105,21 @@ class Regressor:
         if not self.nl:
             return Yr
         out = np.empty((self.n, self._n_inertial))
-        out[:, :self._n_rigid] = Yr
+        out[:, : self._n_rigid] = Yr
         arm._fluid(q, v, a, self._still_fluid)
         link_columns_kernel(Jj, arm._WA, self._cols)
-        out[:, self._n_rigid:] = self._cols
+        out[:, self._n_rigid :] = self._cols
         return out
 
     def columns(self, q, v, v_r, a_r, x=None, xd=None, xdd_r=None, J=None, gate=0.0):
         """Y (n, p) at the state (q, v) with the references (v_r, a_r); task terms for the environment."""
-        arm, nl, n = self.arm, self.nl, self.n
+        arm, nl = self.arm, self.nl
         Jj = arm.joint_jacobians(q) if nl else None
         z = self._zero
         Y0 = self._inertial
-        Yi = Y0(q, z, a_r, Jj) + 0.5 * (Y0(q, v + v_r, z, Jj) - Y0(q, v, z, Jj) - Y0(q, v_r, z, Jj)
-                                        + Y0(q, z, z, Jj))
+        Yi = Y0(q, z, a_r, Jj) + 0.5 * (
+            Y0(q, v + v_r, z, Jj) - Y0(q, v, z, Jj) - Y0(q, v_r, z, Jj) + Y0(q, z, z, Jj)
+        )
         return self._assemble(Yi, q, v, Jj, x, xd, xdd_r, J, gate)
 
     def columns_actual(self, q, v, a, x=None, xd=None, xdd=None, J=None, gate=0.0):
@@ -137,17 +138,45 @@ class Regressor:
             for l, j in enumerate(arm.hydro_joints):
                 arm._V[l] = arm.data.v[j].vector
                 arm._Rj[l] = arm.data.oMi[j].rotation
-            fluid_wrenches_kernel(arm._V, self._Z6, arm._Rj, arm.A, arm.Rjh, arm.MA, arm.Dl, self._Z6,
-                                  arm.rhoV, self._still, arm.g, self._WA, self._WB, self._WD)
+            fluid_wrenches_kernel(
+                arm._V,
+                self._Z6,
+                arm._Rj,
+                arm.A,
+                arm.Rjh,
+                arm.MA,
+                arm.Dl,
+                self._Z6,
+                arm.rhoV,
+                self._still,
+                arm.g,
+                self._WA,
+                self._WB,
+                self._WD,
+            )
             link_columns_kernel(Jj, self._WB, self._cols)
             Y[:, g["buoyancy"]] = self._cols
             link_columns_kernel(Jj, self._WD, self._cols)
             d = g["drag"]
-            Y[:, d.start:d.start + nl] = self._cols
-            fluid_wrenches_kernel(arm._V, self._Z6, arm._Rj, arm.A, arm.Rjh, arm.MA, self._Z6, arm.Dq,
-                                  arm.rhoV, self._still, arm.g, self._WA, self._WB, self._WD)
+            Y[:, d.start : d.start + nl] = self._cols
+            fluid_wrenches_kernel(
+                arm._V,
+                self._Z6,
+                arm._Rj,
+                arm.A,
+                arm.Rjh,
+                arm.MA,
+                self._Z6,
+                arm.Dq,
+                arm.rhoV,
+                self._still,
+                arm.g,
+                self._WA,
+                self._WB,
+                self._WD,
+            )
             link_columns_kernel(Jj, self._WD, self._cols)
-            Y[:, d.start + nl:d.stop] = self._cols
+            Y[:, d.start + nl : d.stop] = self._cols
         f = g["friction"]
         Y[np.arange(n), f.start + np.arange(n)] = v
         Y[np.arange(n), f.start + n + np.arange(n)] = np.tanh(v / arm.v_eps)
@@ -177,7 +206,7 @@ class ASMC:
         self.af = math.exp(-asmc.lambda_f * T)
         g = self.reg.groups
         gam = np.zeros(self.reg.p)
-        for k, G in zip(("rigid", "added_mass", "buoyancy", "drag", "friction"), asmc.Gamma):
+        for k, G in zip(("rigid", "added_mass", "buoyancy", "drag", "friction"), asmc.Gamma, strict=True):
             gam[g[k]] = G
         gam[g["environment"]] = asmc.Gamma_e
         self.Gamma = gam
@@ -185,15 +214,21 @@ class ASMC:
         pos = np.zeros(self.reg.p, dtype=bool)
         for k in ("added_mass", "buoyancy", "drag", "friction"):
             pos[g[k]] = True
-        pos[g["environment"].start:g["environment"].start + 3] = True
+        pos[g["environment"].start : g["environment"].start + 3] = True
         self.positive = pos
         self.warned = False
         self.sigma_min = math.inf
 
     def initial_state(self, q0, v0):
         n, p = self.arm.n, self.reg.p
-        return dict(theta_hat=self.reg.theta_nominal.copy(), eta_hat=np.array(self.a.eta_hat0, float),
-                    W=np.zeros((n, p)), tau_f=np.zeros(n), v_prev=np.array(v0, float), v_mf=None)
+        return dict(
+            theta_hat=self.reg.theta_nominal.copy(),
+            eta_hat=np.array(self.a.eta_hat0, float),
+            W=np.zeros((n, p)),
+            tau_f=np.zeros(n),
+            v_prev=np.array(v0, float),
+            v_mf=None,
+        )
 
     def step(self, t, q, v, x_d, xd_d, xdd_d, f_s, st):
         """tau_s at one sample and the new state.  Returns (tau_s, phi, e, st)."""
@@ -203,48 +238,51 @@ class ASMC:
         Jinv, smin = damped_inverse(J, a.damping, a.sigma_warn)
         self.sigma_min = min(self.sigma_min, smin)
         if smin < a.sigma_warn and not self.warned:
-            warnings.warn(f"t = {t:.4g} s: the slave's task Jacobian is near singular (sigma_min = {smin:.3g} < "
-                          f"asmc.sigma_warn = {a.sigma_warn}); using the damped inverse with asmc.damping = "
-                          f"{a.damping} (tracking degrades near the singularity)", SingularityWarning,
-                          stacklevel=3)
+            warnings.warn(
+                f"t = {t:.4g} s: the slave's task Jacobian is near singular (sigma_min = {smin:.3g} < "
+                f"asmc.sigma_warn = {a.sigma_warn}); using the damped inverse with asmc.damping = "
+                f"{a.damping} (tracking degrades near the singularity)",
+                SingularityWarning,
+                stacklevel=3,
+            )
             self.warned = True
         xd = J @ v
         lam = a.Lambda
         e = x - x_d
         e_dot = xd - xd_d
-        phi = e_dot + lam * e                                                     # eq. (16)
-        xd_r = xd_d - lam * e                                                     # eq. (16)
+        phi = e_dot + lam * e  # eq. (16)
+        xd_r = xd_d - lam * e  # eq. (16)
         xdd_r = xdd_d - lam * e_dot
-        qd_r = Jinv @ xd_r                                                        # Pi x_dot_r, eq. (3)
-        qdd_r = Jinv @ (xdd_r - Jd @ qd_r)                                        # d/dt (Pi x_dot_r)
-        s = Jinv @ phi                                                            # Pi phi (joint part)
+        qd_r = Jinv @ xd_r  # Pi x_dot_r, eq. (3)
+        qdd_r = Jinv @ (xdd_r - Jd @ qd_r)  # d/dt (Pi x_dot_r)
+        s = Jinv @ phi  # Pi phi (joint part)
         gate = 1.0 if float(f_s @ f_s) > 0.0 else 0.0
-        Y = reg.columns(q, v, qd_r, qdd_r, x, xd, xdd_r, J, gate)                 # eq. (17)
+        Y = reg.columns(q, v, qd_r, qdd_r, x, xd, xdd_r, J, gate)  # eq. (17)
         th = st["theta_hat"]
         eta_h = st["eta_hat"]
         qn = float(np.linalg.norm(q))
         vn2 = float(v @ v)
         eta = eta_h[0] + eta_h[1] * qn + eta_h[2] * vn2
         nphi = float(np.linalg.norm(phi))
-        tau_d = eta * phi / max(nphi, a.eps)                                     # eq. (19), boundary layer
-        tau_s = Y @ th - J.T @ (a.K_d * phi + tau_d)                              # eq. (18), -K_d: MODEL.md
+        tau_d = eta * phi / max(nphi, a.eps)  # eq. (19), boundary layer
+        tau_s = Y @ th - J.T @ (a.K_d * phi + tau_d)  # eq. (18), -K_d: MODEL.md
         # composite term: W = lambda_f/(s + lambda_f) [Y(q, v, v, a)], E_w = W theta_hat - tau_f   (24), (25)
         grad = Y.T @ s
         if a.composite:
             acc = (v - st["v_prev"]) / T
             xdd = J @ acc + Jd @ v
             Ya = reg.columns_actual(q, v, acc, x, xd, xdd, J, gate)
-            W = self.af * st["W"] + (1.0 - self.af) * Ya                          # eq. (24)
-            e_w = W @ th - st["tau_f"]                                            # eq. (25), joint space
+            W = self.af * st["W"] + (1.0 - self.af) * Ya  # eq. (24)
+            e_w = W @ th - st["tau_f"]  # eq. (25), joint space
             grad = grad + W.T @ e_w
             st["W"] = W
-        th = th - T * self.Gamma * grad                                           # eq. (20), sign: MODEL.md
+        th = th - T * self.Gamma * grad  # eq. (20), sign: MODEL.md
         th[self.positive] = np.maximum(th[self.positive], 0.0)
-        if nphi > a.eps:                                                          # dead zone (ours)
+        if nphi > a.eps:  # dead zone (ours)
             eta_h = eta_h + T * np.array(a.Omega) * nphi * np.array([1.0, qn, vn2])  # eqs. (21)-(23)
         st["theta_hat"] = th
         st["eta_hat"] = eta_h
-        st["tau_f"] = self.af * st["tau_f"] + (1.0 - self.af) * tau_s            # tau_f of eq. (25)
+        st["tau_f"] = self.af * st["tau_f"] + (1.0 - self.af) * tau_s  # tau_f of eq. (25)
         st["v_prev"] = v.copy()
         return tau_s, phi, e, st
 
@@ -270,14 +308,14 @@ class JointDOB:
             p[L1.P_B_N] = b_n[i]
             p[L1.P_DOB_ON] = float(dob.enabled)
             Ad, Bd, Cd, Dd = dob_discrete(dob.tau_c, m_n[i], b_n[i], T, dob.method)
-            p[L1.P_DOB_A00:L1.P_DOB_A22 + 1] = Ad.ravel()
-            p[L1.P_DOB_BQ0:L1.P_DOB_BQ2 + 1] = Bd[:, 0]
-            p[L1.P_DOB_BW0:L1.P_DOB_BW2 + 1] = Bd[:, 1]
-            p[L1.P_DOB_C0:L1.P_DOB_C2 + 1] = Cd[0]
+            p[L1.P_DOB_A00 : L1.P_DOB_A22 + 1] = Ad.ravel()
+            p[L1.P_DOB_BQ0 : L1.P_DOB_BQ2 + 1] = Bd[:, 0]
+            p[L1.P_DOB_BW0 : L1.P_DOB_BW2 + 1] = Bd[:, 1]
+            p[L1.P_DOB_C0 : L1.P_DOB_C2 + 1] = Cd[0]
             p[L1.P_DOB_DQ], p[L1.P_DOB_DW] = Dd[0, 0], Dd[0, 1]
             if dob.enabled and q0[i] != 0.0:
                 # at rest at q0: a constant q_m passes through Q Z^q as 0 (as the 1-DOF engine does)
-                self.c[i, L1.C_Z0:L1.C_Z2 + 1] = np.linalg.solve(np.eye(3) - Ad, Bd[:, 0] * q0[i])
+                self.c[i, L1.C_Z0 : L1.C_Z2 + 1] = np.linalg.solve(np.eye(3) - Ad, Bd[:, 0] * q0[i])
 
     def step(self, q, v, tau_h, tau_r):
         """(tau_m, u_m, d_hat), each (n,), at one sample; updates the observer states."""
@@ -285,6 +323,7 @@ class JointDOB:
         u_m = np.empty(self.n)
         d_hat = np.empty(self.n)
         for i in range(self.n):
-            tau_m[i], u_m[i], d_hat[i] = master_control(float(q[i]), float(v[i]), float(tau_h[i]),
-                                                        float(tau_r[i]), self.c[i], self.p[i])
+            tau_m[i], u_m[i], d_hat[i] = master_control(
+                float(q[i]), float(v[i]), float(tau_h[i]), float(tau_r[i]), self.c[i], self.p[i]
+            )
         return tau_m, u_m, d_hat

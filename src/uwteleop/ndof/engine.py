@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
 
-from ..errors import ConfigError, SimulationDiverged
+from ..errors import SimulationDiverged
 from ..signals import f_op_star
 from ..trajectory import Trajectory
-from .arm import Arm, Fluid, load_arm, solve_kernel
+from .arm import Fluid, load_arm, solve_kernel
 from .config import NdofConfig
 from .controller import ASMC, JointDOB
 
@@ -34,10 +35,10 @@ class Setup:
         sl, ma, env = cfg.slave, cfg.master, cfg.environment
         s_folder = cfg.arm.slave_dir or cfg.arm.slave
         m_folder = cfg.arm.master_dir or cfg.arm.master
-        self.slave = load_arm(s_folder, payload=sl.payload, v_eps=sl.v_eps)        # truth
-        self.slave_nom = load_arm(s_folder, v_eps=sl.v_eps)                       # the ASMC's own model
-        self.master = load_arm(m_folder, v_eps=ma.v_eps)                          # truth
-        self.master_nom = load_arm(m_folder, v_eps=ma.v_eps)                      # the DOB's model
+        self.slave = load_arm(s_folder, payload=sl.payload, v_eps=sl.v_eps)  # truth
+        self.slave_nom = load_arm(s_folder, v_eps=sl.v_eps)  # the ASMC's own model
+        self.master = load_arm(m_folder, v_eps=ma.v_eps)  # truth
+        self.master_nom = load_arm(m_folder, v_eps=ma.v_eps)  # the DOB's model
         n = self.slave.n
         cfg.check_dof(n, self.master.n)
         self.n = n
@@ -49,17 +50,40 @@ class Setup:
         self.normal = nrm / np.linalg.norm(nrm) if np.linalg.norm(nrm) > 0 else nrm
         self.p_wall = self.x_s0 + env.distance * self.normal
         self.asmc = ASMC(self.slave_nom, cfg.asmc, cfg.sim.T, self.normal, self.x_s0)
+        self.m_task_min = self.task_mass_min()
+        gain = cfg.asmc.K_d + cfg.asmc.eta_hat0[0] / cfg.asmc.eps
+        if cfg.sim.T * gain / self.m_task_min > 2.0:
+            warnings.warn(
+                f"asmc.K_d = {cfg.asmc.K_d!r}: the loop gain inside the boundary layer, K_d + eta1/eps = "
+                f"{gain:.4g} N s/m, exceeds the discrete stability limit 2 m_min / T = "
+                f"{2.0 * self.m_task_min / cfg.sim.T:.4g} of this arm (m_min = {self.m_task_min:.3g} kg, the "
+                "smallest task-space inertia at q0, MODEL.md); expect chattering or divergence",
+                stacklevel=3,
+            )
         H0 = self.master_nom.mass_matrix(self.q_m0)
         m_n = cfg.dob.m_n_scale * np.diag(H0)
         self.dob = JointDOB(m_n, self.master_nom.damping, cfg.dob, cfg.sim.T, ma.reflection, self.q_m0)
         self.m_n = m_n
         op = cfg.operator
-        self._op = [SimpleNamespace(f_op_variant=op.f_op_variant if op.f_op_variant != "zero" else "literal",
-                                    f_op_amp1=op.f_op_amp1[i], f_op_amp2=op.f_op_amp2[i]) for i in range(n)]
+        self._op = [
+            SimpleNamespace(
+                f_op_variant=op.f_op_variant if op.f_op_variant != "zero" else "literal",
+                f_op_amp1=op.f_op_amp1[i],
+                f_op_amp2=op.f_op_amp2[i],
+            )
+            for i in range(n)
+        ]
         self._op_zero = op.f_op_variant == "zero"
         self._dt_tab = 0.5 * cfg.sim.T / cfg.sim.substeps
         grid = np.arange(int(round(cfg.sim.t_final / self._dt_tab)) + 3) * self._dt_tab
         self._tab = np.column_stack([f_op_star(grid, o) for o in self._op])
+
+    def task_mass_min(self) -> float:
+        """Smallest eigenvalue of the nominal slave's task-space inertia (J H^-1 J^T)^-1 at q0 [kg]."""
+        arm = self.slave_nom
+        _, J, _ = arm.task(self.q_s0, np.zeros(self.n))
+        H = arm.mass_matrix(self.q_s0)
+        return float(np.linalg.eigvalsh(np.linalg.inv(J @ np.linalg.solve(H, J.T))).min())
 
     # -- time-only signals ------------------------------------------------------------------------
     def f_op(self, t: float) -> np.ndarray:
@@ -78,10 +102,17 @@ class Setup:
     def fluid(self, t: float) -> Fluid:
         """Truth hydrodynamic modifiers at t (SlaveParams): s_A(t) like the paper's m_ad(t); current(t)."""
         sl = self.cfg.slave
-        s_A = sl.added_mass_scale + sl.added_mass_var * 0.5 * (1.0 - math.cos(2 * math.pi * sl.added_mass_freq * t))
+        s_A = sl.added_mass_scale + sl.added_mass_var * 0.5 * (
+            1.0 - math.cos(2 * math.pi * sl.added_mass_freq * t)
+        )
         k = 1.0 + sl.current_var * math.sin(2 * math.pi * sl.current_freq * t)
-        return Fluid(s_A=s_A, s_B=sl.buoyancy_scale, s_D=sl.drag_scale, s_F=sl.friction_scale,
-                     v_c=tuple(k * c for c in sl.current))
+        return Fluid(
+            s_A=s_A,
+            s_B=sl.buoyancy_scale,
+            s_D=sl.drag_scale,
+            s_F=sl.friction_scale,
+            v_c=tuple(k * c for c in sl.current),
+        )
 
     # -- plants -----------------------------------------------------------------------------------
     def master_accel(self, t, q, v, u_m):
@@ -94,7 +125,7 @@ class Setup:
         b = arm.inverse_dynamics(q, v, np.zeros(self.n), Fluid(s_F=self.cfg.master.friction_scale))
         a = solve_kernel(H, u_m + J.T @ f_ext - b)
         xdd = J @ a + jdv
-        f_h = f_ext + op.m_op * jdv - op.m_op * xdd       # = f_op* - (m_op xdd + b_op xd + k_op dx)
+        f_h = f_ext + op.m_op * jdv - op.m_op * xdd  # = f_op* - (m_op xdd + b_op xd + k_op dx)
         return a, f_h, x, xd, xdd, J
 
     def contact(self, x, xd):
@@ -119,7 +150,7 @@ class Setup:
         b = arm.inverse_dynamics(q, v, np.zeros(self.n), fluid)
         nrm = self.normal
         if on and env.m_e > 0.0:
-            jn = J.T @ nrm        # the object's mass moves with the tool along the normal while in contact
+            jn = J.T @ nrm  # the object's mass moves with the tool along the normal while in contact
             H = H + env.m_e * np.outer(jn, jn)
             b = b + jn * (env.m_e * float(nrm @ jdv))
         a = solve_kernel(H, tau - b - (J.T @ nrm) * f_n)
@@ -137,8 +168,25 @@ def _rk4(f, y, t, h):
 
 
 def _names(n):
-    per = ["x_m", "x_d", "x_s", "f_op", "f_h", "f_s", "f_r", "tau_m", "u_m", "d_hat", "tau_s", "q_m", "q_s",
-           "v_m", "v_s", "e", "phi"]
+    per = [
+        "x_m",
+        "x_d",
+        "x_s",
+        "f_op",
+        "f_h",
+        "f_s",
+        "f_r",
+        "tau_m",
+        "u_m",
+        "d_hat",
+        "tau_s",
+        "q_m",
+        "q_s",
+        "v_m",
+        "v_s",
+        "e",
+        "phi",
+    ]
     names = [f"{p}_{i}" for p in per for i in range(n)]
     names += ["eta_hat_0", "eta_hat_1", "eta_hat_2", "m_e_hat", "b_e_hat", "k_e_hat", "s_A", "sigma_min_J"]
     return names
@@ -170,7 +218,7 @@ def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None =
     limit = cfg.sim.state_limit
 
     def deriv(t, y):
-        q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
+        q_m, v_m, q_s, v_s = y[:n], y[n : 2 * n], y[2 * n : 3 * n], y[3 * n :]
         a_m = S.master_accel(t, q_m, v_m, u_m)[0]
         a_s = S.slave_accel(t, q_s, v_s, tau_s)[0]
         return np.concatenate([v_m, a_m, v_s, a_s])
@@ -183,7 +231,7 @@ def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None =
 
     for k in range(N + 1):
         t = k * T
-        q_m, v_m, q_s, v_s = y[:n], y[n:2 * n], y[2 * n:3 * n], y[3 * n:]
+        q_m, v_m, q_s, v_s = y[:n], y[n : 2 * n], y[2 * n : 3 * n], y[3 * n :]
         fl = S.fluid(t)
         # -- sense: hand force and master acceleration with the inputs still held ---------------
         a_m, f_h, x_m, xd_m, xdd_m, J_m = S.master_accel(t, q_m, v_m, u_m)
@@ -204,15 +252,39 @@ def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None =
         tau_new, phi, e, st = S.asmc.step(t, q_s, v_s, x_d, k_pos * xd_m, k_pos * xdd_m, f_s, st)
         x_s = x_d + e
         th = st["theta_hat"]
-        row = np.concatenate([x_m, x_d, x_s, S.f_op(t), f_h, f_s, f_r, tau_m, u_new, d_hat, tau_new,
-                              q_m, q_s, v_m, v_s, e, phi, st["eta_hat"], th[env_sl][:3],
-                              [fl.s_A, S.asmc.sigma_min]])
+        row = np.concatenate(
+            [
+                x_m,
+                x_d,
+                x_s,
+                S.f_op(t),
+                f_h,
+                f_s,
+                f_r,
+                tau_m,
+                u_new,
+                d_hat,
+                tau_new,
+                q_m,
+                q_s,
+                v_m,
+                v_s,
+                e,
+                phi,
+                st["eta_hat"],
+                th[env_sl][:3],
+                [fl.s_A, S.asmc.sigma_min],
+            ]
+        )
         log[k] = row
         bad = ~np.isfinite(row[:-1]) | (np.abs(row[:-1]) > limit)
         if bad.any() or not np.all(np.isfinite(th)):
             i = int(np.argmax(bad)) if bad.any() else None
-            fail(k, names[i] if i is not None else "theta_hat",
-                 row[i] if i is not None else float(th[~np.isfinite(th)][0]))
+            fail(
+                k,
+                names[i] if i is not None else "theta_hat",
+                row[i] if i is not None else float(th[~np.isfinite(th)][0]),
+            )
         if k == N:
             break
         # -- hold and integrate ------------------------------------------------------------------
@@ -229,11 +301,25 @@ def _trajectory(cfg, name, t, log, names, wall, S: Setup) -> Trajectory:
     from .. import __version__
 
     signals = {nm: log[:, i].copy() for i, nm in enumerate(names)}
-    settings = dict(scenario=name, family="ndof", integrator="rk4", T=cfg.sim.T, substeps=cfg.sim.substeps,
-                    dob_discretisation=cfg.dob.method, version=__version__, kernel_wall_time_s=wall,
-                    n_dof=S.n, slave=str(S.slave.folder), master=str(S.master.folder),
-                    task_axes=list(S.slave.axis_names), x_s0=S.x_s0.tolist(), x_m0=S.x_m0.tolist(),
-                    wall_point=S.p_wall.tolist(), wall_normal=S.normal.tolist(), m_n=S.m_n.tolist())
+    settings = dict(
+        scenario=name,
+        family="ndof",
+        integrator="rk4",
+        T=cfg.sim.T,
+        substeps=cfg.sim.substeps,
+        dob_discretisation=cfg.dob.method,
+        version=__version__,
+        kernel_wall_time_s=wall,
+        n_dof=S.n,
+        slave=str(S.slave.folder),
+        master=str(S.master.folder),
+        task_axes=list(S.slave.axis_names),
+        x_s0=S.x_s0.tolist(),
+        x_m0=S.x_m0.tolist(),
+        wall_point=S.p_wall.tolist(),
+        wall_normal=S.normal.tolist(),
+        m_n=S.m_n.tolist(),
+    )
     traj = Trajectory(t=np.asarray(t).copy(), signals=signals, params=cfg.to_dict(), settings=settings)
     traj.metrics = compute_metrics(traj, cfg, S.n)
     return traj
@@ -266,12 +352,19 @@ def compute_metrics(traj, cfg: NdofConfig, n: int) -> dict:
         return float(np.max(np.abs(x))) if x.size else float("nan")
 
     return dict(
-        rms_pos_error=_rms(ex), max_pos_error=mx(ex),
-        rms_pos_error_steady=_rms(ex[steady]), max_pos_error_steady=mx(ex[steady]),
-        rms_force_error=_rms(ef), max_force_error=mx(ef),
-        rms_force_error_steady=_rms(ef[steady]), max_force_error_steady=mx(ef[steady]),
-        peak_tau_s=mx(tau), peak_tau_s_per_joint=[mx(tau[:, i]) for i in range(n)],
-        peak_f_s=mx(fs), contact_intervals=contacts, n_contacts=len(contacts),
+        rms_pos_error=_rms(ex),
+        max_pos_error=mx(ex),
+        rms_pos_error_steady=_rms(ex[steady]),
+        max_pos_error_steady=mx(ex[steady]),
+        rms_force_error=_rms(ef),
+        max_force_error=mx(ef),
+        rms_force_error_steady=_rms(ef[steady]),
+        max_force_error_steady=mx(ef[steady]),
+        peak_tau_s=mx(tau),
+        peak_tau_s_per_joint=[mx(tau[:, i]) for i in range(n)],
+        peak_f_s=mx(fs),
+        contact_intervals=contacts,
+        n_contacts=len(contacts),
         min_sigma_J=float(np.nanmin(traj["sigma_min_J"])) if t.size else float("nan"),
         diverged=False,
     )

@@ -24,25 +24,37 @@ __all__ = ["NdofScenario", "SCENARIOS", "FAMILY", "resolve", "simulate_config", 
 # k_force k_pos k_e (100 N/m) stays below the hand's k_op = 200 N/m (a stable force loop).
 ARM_BASES: dict[str, dict] = {
     "planar2": {
-        "arm.slave": "planar2", "arm.master": "planar2_master",
-        "operator.f_op_amp1": [2.0, -1.5], "operator.f_op_amp2": [1.0, 0.5],
+        "arm.slave": "planar2",
+        "arm.master": "planar2_master",
+        "operator.f_op_amp1": [2.0, -1.5],
+        "operator.f_op_amp2": [1.0, 0.5],
         "environment.normal": [0.0, -1.0],
-        "master.k_pos": 5.0, "master.k_force": 0.02,
-        "asmc.Lambda": 40.0, "asmc.K_d": 1000.0,
+        "master.k_pos": 5.0,
+        "master.k_force": 0.02,
+        "asmc.Lambda": 40.0,
+        "asmc.K_d": 1000.0,
     },
     "oberon3": {
-        "arm.slave": "oberon3", "arm.master": "phantom3",
-        "operator.f_op_amp1": [2.0, 1.0, -2.0], "operator.f_op_amp2": [1.0, 1.0, 0.5],
+        "arm.slave": "oberon3",
+        "arm.master": "phantom3",
+        "operator.f_op_amp1": [2.0, 1.0, -2.0],
+        "operator.f_op_amp2": [1.0, 1.0, 0.5],
         "environment.normal": [0.0, 0.0, -1.0],
-        "master.k_pos": 5.0, "master.k_force": 0.02,
-        "asmc.Lambda": 40.0, "asmc.K_d": 6000.0,
+        "master.k_pos": 5.0,
+        "master.k_force": 0.02,
+        "asmc.Lambda": 40.0,
+        "asmc.K_d": 6000.0,
     },
     "alpha3": {
-        "arm.slave": "alpha3", "arm.master": "phantom3",
-        "operator.f_op_amp1": [2.0, 1.0, -2.0], "operator.f_op_amp2": [1.0, 1.0, 0.5],
+        "arm.slave": "alpha3",
+        "arm.master": "phantom3",
+        "operator.f_op_amp1": [2.0, 1.0, -2.0],
+        "operator.f_op_amp2": [1.0, 1.0, 0.5],
         "environment.normal": [0.0, 0.0, -1.0],
-        "master.k_pos": 1.0, "master.k_force": 0.1,
-        "asmc.Lambda": 40.0, "asmc.K_d": 80.0,
+        "master.k_pos": 1.0,
+        "master.k_force": 0.1,
+        "asmc.Lambda": 40.0,
+        "asmc.K_d": 80.0,
     },
 }
 
@@ -62,9 +74,11 @@ class NdofScenario:
 
 def _make() -> dict[str, NdofScenario]:
     out = {}
-    label = {"planar2": "2-DOF planar arm (Slotine-Li two-link, vertical plane) with a 2-DOF master",
-             "oberon3": "Oberon7-like heavy 3-DOF arm with the PHANToM-like master",
-             "alpha3": "Reach-Alpha-like light 3-DOF arm with the PHANToM-like master"}
+    label = {
+        "planar2": "2-DOF planar arm (Slotine-Li two-link, vertical plane) with a 2-DOF master",
+        "oberon3": "Oberon7-like heavy 3-DOF arm with the PHANToM-like master",
+        "alpha3": "Reach-Alpha-like light 3-DOF arm with the PHANToM-like master",
+    }
     for arm, base in ARM_BASES.items():
         cur = CURRENT[arm]
         if arm == "planar2":
@@ -72,21 +86,35 @@ def _make() -> dict[str, NdofScenario]:
         else:
             cur_ov = cur
         out[f"{arm}-free"] = NdofScenario(
-            f"{arm}-free", f"{label[arm]}: free motion in still water (Fig. 4 in n-DOF).",
-            {**base, "environment.enabled": False})
+            f"{arm}-free",
+            f"{label[arm]}: free motion in still water (Fig. 4 in n-DOF).",
+            {**base, "environment.enabled": False},
+        )
         out[f"{arm}-contact"] = NdofScenario(
-            f"{arm}-contact", f"{label[arm]}: continuous contact, a soft surface (Z_e = 50 + 1000/s) "
+            f"{arm}-contact",
+            f"{label[arm]}: continuous contact, a soft surface (Z_e = 50 + 1000/s) "
             "under the tool from t = 0, the operator pressing down (Fig. 5 in n-DOF).",
-            {**base, "environment.enabled": True, "environment.distance": 0.0})
+            {**base, "environment.enabled": True, "environment.distance": 0.0},
+        )
         out[f"{arm}-intermittent"] = NdofScenario(
-            f"{arm}-intermittent", f"{label[arm]}: intermittent contact, the surface {GAP[arm] * 100:g} cm "
+            f"{arm}-intermittent",
+            f"{label[arm]}: intermittent contact, the surface {GAP[arm] * 100:g} cm "
             "below the tool's start, met and left (Fig. 6 in n-DOF).",
-            {**base, "environment.enabled": True, "environment.distance": GAP[arm]})
+            {**base, "environment.enabled": True, "environment.distance": GAP[arm]},
+        )
         out[f"{arm}-current"] = NdofScenario(
-            f"{arm}-current", f"{label[arm]}: continuous contact in an ocean current of "
+            f"{arm}-current",
+            f"{label[arm]}: continuous contact in an ocean current of "
             f"{np.linalg.norm(cur):.2g} m/s varying by 30 % at 0.5 Hz (drag on the relative velocity).",
-            {**base, "environment.enabled": True, "environment.distance": 0.0, "slave.current": cur_ov,
-             "slave.current_var": 0.3, "slave.current_freq": 0.5})
+            {
+                **base,
+                "environment.enabled": True,
+                "environment.distance": 0.0,
+                "slave.current": cur_ov,
+                "slave.current_var": 0.3,
+                "slave.current_freq": 0.5,
+            },
+        )
     return out
 
 
@@ -156,8 +184,13 @@ def figures(traj: Trajectory) -> dict:
         tang = np.array([-wn[j], wn[i]])
         c = np.array([wp[i], wp[j]])
         span = max(np.ptp(xs[:, i]), np.ptp(xs[:, j]), 0.05)
-        ax.plot([c[0] - span * tang[0], c[0] + span * tang[0]], [c[1] - span * tang[1], c[1] + span * tang[1]],
-                "k-", lw=2, label="surface")
+        ax.plot(
+            [c[0] - span * tang[0], c[0] + span * tang[0]],
+            [c[1] - span * tang[1], c[1] + span * tang[1]],
+            "k-",
+            lw=2,
+            label="surface",
+        )
     ax.set_xlabel(f"{axes_names[i]} [m]")
     ax.set_ylabel(f"{axes_names[j]} [m]")
     ax.set_title("path")
