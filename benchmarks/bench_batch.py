@@ -105,7 +105,7 @@ def main() -> None:
     engine = {}
     for B in sizes:
         cf = configs(B)
-        wall = best(lambda: run_batch(cf), reps if B < 10_000 else 1)
+        wall = best(lambda cf=cf: run_batch(cf), reps if B < 10_000 else 1)
         engine[B] = wall
         rows.append((f"batched engine, B = {B:,}", wall, B * T_FINAL / wall))
     B_sig = min(n_big, 1000)

@@ -207,6 +207,8 @@ def test_netcdf_round_trip_pandas_and_resume(tmp_path, mc_local):
     (lambda: montecarlo("free", {"asmc.K_d": ("uniform", 1.0, 2.0)}, -5, 0), "n = -5"),
     (lambda: montecarlo("free", {"asmc.K_d": ("uniform", 1.0, 2.0)}, 10, -1), "seed"),
     (lambda: montecarlo("free", {"slave.m_s": ("normal", 1.0, 5.0)}, 50, 0), "slave.m_s"),
+    (lambda: montecarlo("free", {"asmc.K_d": ("uniform", 1.0, 2.0)}, 3000, 0, log=True), "GB"),
+    (lambda: sweep("free", {"asmc.K_d": [1.0]}, log=[5]), "run indices"),
 ])
 def test_bad_input(call, match):
     with pytest.raises(uwteleop.ConfigError, match=match):
@@ -226,8 +228,10 @@ def test_run_configs_equal_with_overrides():
     from uwteleop.study import _config_for, _overrides, _python
 
     base = get_scenario("intermittent").config()
-    rows = [{"asmc.K_d": 80.0, "asmc.Gamma[2]": 900.0, "asmc.Gamma[0]": 3.0, "slave.disturbance": "damping"},
-            {"sim.seed": np.int64(5), "sim.noise_x": np.float64(1e-4), "environment.enabled": np.bool_(False)},
+    rows = [{"asmc.K_d": 80.0, "asmc.Gamma[2]": 900.0, "asmc.Gamma[0]": 3.0,
+             "slave.disturbance": "damping"},
+            {"sim.seed": np.int64(5), "sim.noise_x": np.float64(1e-4),
+             "environment.enabled": np.bool_(False)},
             {"dob.tau_c": 0.004}]
     for row in rows:
         plain = {k: _python(v) for k, v in row.items()}

@@ -22,8 +22,6 @@ the last bits only.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -51,21 +49,17 @@ SCALAR_METRICS = (
 )
 
 # accumulator layout: counts, sums of squares, running maxima, the last two steady tau_s, contact state
-_A = """
-N N_ST SUM_EX2 MAX_EX SUM_EX2_ST MAX_EX_ST SUM_EF2 MAX_EF SUM_EF2_ST MAX_EF_ST MAX_TAU MAX_UM
-SUM_TAU2_ST TAU_P1 TAU_P2 SUM_D2 N_D2 ON N_CONTACTS MAX_ETA0 T_END AL0 AL1 AL2 ET0 ET1 ET2
-""".split()
-for _i, _n in enumerate(_A):
-    globals()["A_" + _n] = _i
-N_ACC = len(_A)
-_MAX_SLOTS = ("MAX_EX", "MAX_EX_ST", "MAX_EF", "MAX_EF_ST", "MAX_TAU", "MAX_UM", "MAX_ETA0")
+(A_N, A_N_ST, A_SUM_EX2, A_MAX_EX, A_SUM_EX2_ST, A_MAX_EX_ST, A_SUM_EF2, A_MAX_EF, A_SUM_EF2_ST,
+ A_MAX_EF_ST, A_MAX_TAU, A_MAX_UM, A_SUM_TAU2_ST, A_TAU_P1, A_TAU_P2, A_SUM_D2, A_N_D2, A_ON,
+ A_N_CONTACTS, A_MAX_ETA0, A_T_END, A_AL0, A_AL1, A_AL2, A_ET0, A_ET1, A_ET2) = range(27)
+N_ACC = 27
+_MAX_SLOTS = (A_MAX_EX, A_MAX_EX_ST, A_MAX_EF, A_MAX_EF_ST, A_MAX_TAU, A_MAX_UM, A_MAX_ETA0)
 
 
 def new_accumulator(n_runs: int = 1) -> np.ndarray:
     """Fresh accumulators, shape (n_runs, N_ACC): zero sums, -inf maxima."""
     acc = np.zeros((n_runs, N_ACC))
-    for name in _MAX_SLOTS:
-        acc[:, globals()["A_" + name]] = -np.inf
+    acc[:, list(_MAX_SLOTS)] = -np.inf
     return acc
 
 
@@ -140,8 +134,7 @@ def finalize(acc: np.ndarray, K_d, eps) -> dict[str, np.ndarray]:
 
     Returns {name: ndarray (B,)} for every name of SCALAR_METRICS.  Empty sets give NaN.
     """
-    acc = np.atleast_2d(acc)
-    a = {name: acc[:, globals()["A_" + name]] for name in _A}
+    a = np.atleast_2d(acc).T
     with np.errstate(divide="ignore", invalid="ignore"):
         def rms(s, n):
             return np.where(n > 0, np.sqrt(s / n), np.nan)
@@ -149,25 +142,25 @@ def finalize(acc: np.ndarray, K_d, eps) -> dict[str, np.ndarray]:
         def mx(m, n):
             return np.where(n > 0, m, np.nan)
 
-        n, n_st = a["N"], a["N_ST"]
-        chat = rms(a["SUM_D2"], a["N_D2"])
-        rms_tau = rms(a["SUM_TAU2_ST"], n_st)
+        n, n_st = a[A_N], a[A_N_ST]
+        chat = rms(a[A_SUM_D2], a[A_N_D2])
+        rms_tau = rms(a[A_SUM_TAU2_ST], n_st)
         out = dict(
-            rms_pos_error=rms(a["SUM_EX2"], n), max_pos_error=mx(a["MAX_EX"], n),
-            rms_pos_error_steady=rms(a["SUM_EX2_ST"], n_st), max_pos_error_steady=mx(a["MAX_EX_ST"], n_st),
-            rms_force_error=rms(a["SUM_EF2"], n), max_force_error=mx(a["MAX_EF"], n),
-            rms_force_error_steady=rms(a["SUM_EF2_ST"], n_st),
-            max_force_error_steady=mx(a["MAX_EF_ST"], n_st),
-            peak_tau_s=mx(a["MAX_TAU"], n), peak_u_m=mx(a["MAX_UM"], n),
+            rms_pos_error=rms(a[A_SUM_EX2], n), max_pos_error=mx(a[A_MAX_EX], n),
+            rms_pos_error_steady=rms(a[A_SUM_EX2_ST], n_st), max_pos_error_steady=mx(a[A_MAX_EX_ST], n_st),
+            rms_force_error=rms(a[A_SUM_EF2], n), max_force_error=mx(a[A_MAX_EF], n),
+            rms_force_error_steady=rms(a[A_SUM_EF2_ST], n_st),
+            max_force_error_steady=mx(a[A_MAX_EF_ST], n_st),
+            peak_tau_s=mx(a[A_MAX_TAU], n), peak_u_m=mx(a[A_MAX_UM], n),
             chattering_tau_s=chat,
             chattering_ratio=np.where(rms_tau > 0, chat / rms_tau, np.nan),
-            n_contacts=a["N_CONTACTS"].copy(),
-            boundary_layer_gain_max=np.where(n > 0, K_d + a["MAX_ETA0"] / eps, np.nan),
+            n_contacts=a[A_N_CONTACTS].copy(),
+            boundary_layer_gain_max=np.where(n > 0, K_d + a[A_MAX_ETA0] / eps, np.nan),
         )
         for i in range(3):
-            out[f"final_alpha_hat_{i}"] = mx(a[f"AL{i}"], n)
-            out[f"final_eta_hat_{i}"] = mx(a[f"ET{i}"], n)
-        out["t_end"] = np.where(n > 0, a["T_END"], 0.0)
+            out[f"final_alpha_hat_{i}"] = mx(a[A_AL0 + i], n)
+            out[f"final_eta_hat_{i}"] = mx(a[A_ET0 + i], n)
+        out["t_end"] = np.where(n > 0, a[A_T_END], 0.0)
     return {k: np.asarray(out[k], dtype=float) for k in SCALAR_METRICS}
 
 
@@ -183,7 +176,7 @@ def contact_intervals(t: np.ndarray, f_s: np.ndarray) -> list[list[float]]:
         starts.insert(0, 0)
     if on[-1]:
         ends.append(on.size - 1)
-    return [[float(t[a]), float(t[b])] for a, b in zip(starts, ends)]
+    return [[float(t[a]), float(t[b])] for a, b in zip(starts, ends, strict=True)]
 
 
 def compute_metrics(traj, cfg: Config) -> dict:

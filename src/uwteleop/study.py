@@ -73,6 +73,7 @@ __all__ = ["sweep", "montecarlo", "run_study", "load_study", "save_study", "stud
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "choice")
 CHATTER_THRESHOLD = 0.025   # chattering_ratio above this counts as chattering (see docs/studies.md)
+MAX_LOG_BYTES = 4e9         # full trajectories a study may keep in memory [bytes]
 RESULT_VARS = ("diverged", "divergence_t", "divergence_signal", "divergence_value", "n_logged",
                "stability")
 _CHUNK_FORMAT = 1
@@ -275,7 +276,7 @@ def _sweep_spec(base_scenario, grid, config=None, overrides=None) -> _Spec:
         axes.append(vals)
     rows = list(itertools.product(*axes))
     params = {k: _array([r[i] for r in rows], k) for i, k in enumerate(keys)}
-    desc = {k: list(map(_python, v)) for k, v in zip(keys, axes)}
+    desc = {k: list(map(_python, v)) for k, v in zip(keys, axes, strict=True)}
     return _Spec("sweep", base, name, params, desc, None)
 
 
@@ -493,8 +494,11 @@ def _run_dask(spec, tasks, retries, on_done, client):
         if fut.status == "finished":
             on_done(fut.result())
         else:
-            exc = fut.exception()
-            tb = "".join(traceback.format_tb(fut.traceback())) if fut.traceback() else ""
+            try:
+                exc, tb = fut.exception(), fut.traceback()
+                tb = "".join(traceback.format_tb(tb)) if tb else ""
+            except Exception as err:  # noqa: BLE001 - e.g. a cancelled future: report that
+                exc, tb = err, ""
             failures.append(_failure(spec, task, exc, tb))
         fut.release()
     return failures
@@ -551,6 +555,11 @@ def run_study(spec: _Spec, *, log=False, scheduler=None, workers: int | None = N
         raise ConfigError(f"chunk_size = {chunk_size!r}: must be a whole number > 0")
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ConfigError(f"retries = {retries!r}: must be a whole number >= 0")
+    n_rows = int(round(spec.base.sim.t_final / spec.base.sim.T)) + 1
+    log_bytes = len(logged) * n_rows * L.N_LOG * 8
+    if log_bytes > MAX_LOG_BYTES:
+        raise ConfigError(f"log: {len(logged)} full trajectories need ~{log_bytes / 1e9:.1f} GB (limit "
+                          f"{MAX_LOG_BYTES / 1e9:g} GB); log a subset (a count or a list of run indices)")
     fp = spec.fingerprint(int(chunk_size), sorted(logged))
     tasks = [_chunk_task(spec, i, s, min(n, s + chunk_size), logged)
              for i, s in enumerate(range(0, n, chunk_size))]
@@ -648,7 +657,7 @@ def _merge(spec: _Spec, chunks: list[dict], chatter_threshold: float):
         data[k] = ("run", v[runs])
     metric_names = list(SCALAR_METRICS) + ["boundary_layer_gain_limit"]
     for k in metric_names:
-        data[k] = ("run", cat(lambda c: c["metrics"][k]).astype(float))
+        data[k] = ("run", cat(lambda c, k=k: c["metrics"][k]).astype(float))
     diverged = cat(lambda c: c["diverged"]).astype(bool)
     data["diverged"] = ("run", diverged)
     data["divergence_t"] = ("run", cat(lambda c: c["divergence_t"]).astype(float))

@@ -154,7 +154,7 @@ def histograms_figure(ds, metrics=HEADLINE_METRICS):
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
     n_div = int(ds["diverged"].sum())
     n_chat = int((ds["stability"] == 1).sum())
-    for ax, m in zip(axes, metrics):
+    for ax, m in zip(axes, metrics, strict=False):
         v = ds[m].values.astype(float)
         v = v[np.isfinite(v)]
         if v.size:
@@ -182,11 +182,11 @@ def metric_vs_parameter_figure(ds, key, metrics=HEADLINE_METRICS[:4] + ("chatter
     params = json.loads(ds.attrs.get("parameters", "[]"))
     others = [p for p in params if p != key]
     div = ds["diverged"].values
-    for ax, m in zip(axes, metrics):
+    for ax, m in zip(axes, metrics, strict=False):
         y = ds[m].values.astype(float)
         if ds.attrs.get("kind") == "sweep" and len(others) == 1:
             other = ds[others[0]].values
-            for j, ov in enumerate(np.unique(other)):
+            for ov in np.unique(other):
                 sel = other == ov
                 order = np.argsort(xs[sel])
                 ax.plot(xs[sel][order], y[sel][order], "o-", ms=3, lw=1.2, label=f"{others[0]} = {ov}")
