@@ -279,6 +279,71 @@ def solve_kernel(H, b):
 
 
 @njit(cache=True)
+def kirchhoff_columns_kernel(Jj, Jdv, Jdr, A, MA, v, v_r, a_r, out):
+    """out[:, l] = the Kirchhoff (added-mass) joint torque of link l, polarized in (v, v_r)  (MODEL.md):
+
+        J_l^T [ M_A (J_l a_r + 1/2 (Jdot_l(v) v_r + Jdot_l(v_r) v)) + 1/2 (V x* M_A V_r + V_r x* M_A V) ]
+
+    with J_l = A_l J_j (hydrodynamic frame), V = J_l v, V_r = J_l v_r; Jdv, Jdr: the local joint
+    Jacobians' time variations along v and v_r.  With v_r = v it is the one-velocity Kirchhoff torque
+    J_l^T (M_A alpha + V x* M_A V); it equals the polarization of :func:`fluid_wrenches_kernel`'s WA
+    through inverse dynamics, without the forward-kinematics passes.
+    """
+    nl, _, n = Jj.shape
+    Jh = np.empty((6, n))
+    V = np.empty(6)
+    Vr = np.empty(6)
+    al = np.empty(6)
+    p = np.empty(6)
+    pr = np.empty(6)
+    h = np.empty(6)
+    for l in range(nl):
+        for i in range(6):
+            sv = 0.0
+            sr = 0.0
+            sa = 0.0
+            for c in range(n):
+                jh = 0.0
+                jdv = 0.0
+                jdr = 0.0
+                for k in range(6):
+                    jh += A[l, i, k] * Jj[l, k, c]
+                    jdv += A[l, i, k] * Jdv[l, k, c]
+                    jdr += A[l, i, k] * Jdr[l, k, c]
+                Jh[i, c] = jh
+                sv += jh * v[c]
+                sr += jh * v_r[c]
+                sa += jh * a_r[c] + 0.5 * (jdv * v_r[c] + jdr * v[c])
+            V[i] = sv
+            Vr[i] = sr
+            al[i] = sa
+        for i in range(6):
+            s1 = 0.0
+            s2 = 0.0
+            s3 = 0.0
+            for k in range(6):
+                s1 += MA[l, i, k] * Vr[k]
+                s2 += MA[l, i, k] * V[k]
+                s3 += MA[l, i, k] * al[k]
+            pr[i] = s1
+            p[i] = s2
+            h[i] = s3
+        # h += 1/2 (V x* pr + Vr x* p);  v x* f = [om x f_f; u x f_f + om x f_n]
+        for a, b in ((V, pr), (Vr, p)):
+            h[0] += 0.5 * (a[4] * b[2] - a[5] * b[1])
+            h[1] += 0.5 * (a[5] * b[0] - a[3] * b[2])
+            h[2] += 0.5 * (a[3] * b[1] - a[4] * b[0])
+            h[3] += 0.5 * (a[1] * b[2] - a[2] * b[1] + a[4] * b[5] - a[5] * b[4])
+            h[4] += 0.5 * (a[2] * b[0] - a[0] * b[2] + a[5] * b[3] - a[3] * b[5])
+            h[5] += 0.5 * (a[0] * b[1] - a[1] * b[0] + a[3] * b[4] - a[4] * b[3])
+        for r in range(n):
+            sc = 0.0
+            for k in range(6):
+                sc += Jh[k, r] * h[k]
+            out[r, l] = sc
+
+
+@njit(cache=True)
 def link_columns_kernel(Jj, W, out):
     """out[:, l] = -J_l^T W[l]: the joint torque that inverse dynamics adds for a wrench W[l] on link l."""
     nl, _, n = Jj.shape
@@ -697,6 +762,15 @@ class Arm:
                 6, self.n
             )
         return self._Jj
+
+    def joint_jacobians_dot(self, q, w, out) -> np.ndarray:
+        """Time variations (nl, 6, n) of the hydrodynamic links' local joint Jacobians along w (into out)."""
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, w)
+        for l, j in enumerate(self.hydro_joints):
+            out[l] = pin.getJointJacobianTimeVariation(
+                self.model, self.data, j, pin.ReferenceFrame.LOCAL
+            ).reshape(6, self.n)
+        return out
 
     def mass_matrix(self, q, s_A: float = 1.0) -> np.ndarray:
         """H_total(q) = crba + s_A sum_l J_l^T M_A,l J_l  (MODEL.md: added mass inside H)."""

@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from .. import layout as L1
 from ..control import dob_discrete, master_control
-from .arm import Arm, Fluid, fluid_wrenches_kernel, link_columns_kernel
+from .arm import Arm, fluid_wrenches_kernel, kirchhoff_columns_kernel, link_columns_kernel
 
 __all__ = ["Regressor", "ASMC", "JointDOB", "damped_inverse", "SingularityWarning"]
 
@@ -94,61 +94,85 @@ class Regressor:
         self._cols = np.zeros((n, nl))
         self._zero = np.zeros(n)
         self._still = np.zeros(3)
-        self._still_fluid = Fluid()
-        self._n_rigid = sizes["rigid"]
-        self._n_inertial = sizes["rigid"] + nl
+        self._Jdv = np.zeros((nl, 6, n))
+        self._Jdr = np.zeros((nl, 6, n))
 
-    def _inertial(self, q, v, a, Jj):
-        """[rigid | added mass] columns of one-velocity inverse dynamics ID(q, v, a) (gravity included)."""
-        arm = self.arm
-        Yr = pin.computeJointTorqueRegressor(arm.model, arm.data, q, v, a)
-        if not self.nl:
-            return Yr
-        out = np.empty((self.n, self._n_inertial))
-        out[:, : self._n_rigid] = Yr
-        arm._fluid(q, v, a, self._still_fluid)
-        link_columns_kernel(Jj, arm._WA, self._cols)
-        out[:, self._n_rigid :] = self._cols
-        return out
+    def _rigid(self, q, v, v_r, a_r):
+        """Rigid-body columns, two velocities by polarization of Pinocchio's regressor (MODEL.md)."""
+        m, d, z = self.arm.model, self.arm.data, self._zero
+        R = pin.computeJointTorqueRegressor
+        return R(m, d, q, z, a_r) + 0.5 * (
+            R(m, d, q, v + v_r, z) - R(m, d, q, v, z) - R(m, d, q, v_r, z) + R(m, d, q, z, z)
+        )
 
     def columns(self, q, v, v_r, a_r, x=None, xd=None, xdd_r=None, J=None, gate=0.0):
         """Y (n, p) at the state (q, v) with the references (v_r, a_r); task terms for the environment."""
-        arm, nl = self.arm, self.nl
-        Jj = arm.joint_jacobians(q) if nl else None
-        z = self._zero
-        Y0 = self._inertial
-        Yi = Y0(q, z, a_r, Jj) + 0.5 * (
-            Y0(q, v + v_r, z, Jj) - Y0(q, v, z, Jj) - Y0(q, v_r, z, Jj) + Y0(q, z, z, Jj)
-        )
-        return self._assemble(Yi, q, v, Jj, x, xd, xdd_r, J, gate)
+        return self.columns_pair(q, v, v_r, a_r, None, x, xd, xdd_r, None, J, gate)[0]
 
     def columns_actual(self, q, v, a, x=None, xd=None, xdd=None, J=None, gate=0.0):
-        """Y(q, v, v, a): the regressor of the actual motion (one Pinocchio call; for W of eq. 24)."""
-        Jj = self.arm.joint_jacobians(q) if self.nl else None
-        return self._assemble(self._inertial(q, v, a, Jj), q, v, Jj, x, xd, xdd, J, gate)
+        """Y(q, v, v, a): the regressor of the actual motion (for W of eq. 24)."""
+        Y = np.zeros((self.n, self.p))
+        arm, g = self.arm, self.groups
+        Y[:, g["rigid"]] = pin.computeJointTorqueRegressor(arm.model, arm.data, q, v, a)
+        Jj = None
+        if self.nl:
+            Jj = arm.joint_jacobians(q).copy()
+            Jdv = arm.joint_jacobians_dot(q, v, self._Jdv)
+            kirchhoff_columns_kernel(Jj, Jdv, Jdv, arm.A, arm.MA, v, v, a, self._cols)
+            Y[:, g["added_mass"]] = self._cols
+        self._state_columns(Y, q, v, Jj)
+        self._environment_columns(Y, x, xd, xdd, J, gate)
+        return Y
 
-    def _assemble(self, Yi, q, v, Jj, x, xd, xdd_r, J, gate):
-        arm, nl, n = self.arm, self.nl, self.n
-        Y = np.zeros((n, self.p))
-        g = self.groups
-        Y[:, : g["added_mass"].stop] = Yi
+    def columns_pair(self, q, v, v_r, a_r, a=None, x=None, xd=None, xdd_r=None, xdd=None, J=None, gate=0.0):
+        """(Y(q, v, v_r, a_r), Y(q, v, v, a) or None): both regressors of one sample, sharing the
+        Jacobians and the columns that depend on the state only (buoyancy, drag, friction)."""
+        arm, g, n, p = self.arm, self.groups, self.n, self.p
+        Y = np.zeros((n, p))
+        Y[:, g["rigid"]] = self._rigid(q, v, v_r, a_r)
+        Ya = None
+        if a is not None:
+            Ya = np.zeros((n, p))
+            Ya[:, g["rigid"]] = pin.computeJointTorqueRegressor(arm.model, arm.data, q, v, a)
+        Jj = None
+        if self.nl:
+            Jj = arm.joint_jacobians(q).copy()
+            Jdv = arm.joint_jacobians_dot(q, v, self._Jdv)
+            Jdr = arm.joint_jacobians_dot(q, v_r, self._Jdr)
+            kirchhoff_columns_kernel(Jj, Jdv, Jdr, arm.A, arm.MA, v, v_r, a_r, self._cols)
+            Y[:, g["added_mass"]] = self._cols
+            if Ya is not None:
+                kirchhoff_columns_kernel(Jj, Jdv, Jdv, arm.A, arm.MA, v, v, a, self._cols)
+                Ya[:, g["added_mass"]] = self._cols
+        self._state_columns(Y, q, v, Jj)
+        self._environment_columns(Y, x, xd, xdd_r, J, gate)
+        if Ya is not None:
+            st = slice(g["buoyancy"].start, g["friction"].stop)
+            Ya[:, st] = Y[:, st]
+            self._environment_columns(Ya, x, xd, xdd, J, gate)
+        return Y, Ya
+
+    def _state_columns(self, Y, q, v, Jj):
+        """Buoyancy and drag (per link, at (q, v), still water) and seal-friction columns, into Y."""
+        arm, nl, n, g = self.arm, self.nl, self.n, self.groups
         if nl:
-            # buoyancy and drag at (q, v), still water: one kernel pass with linear drag, one with quadratic
             pin.forwardKinematics(arm.model, arm.data, q, v)
             for l, j in enumerate(arm.hydro_joints):
                 arm._V[l] = arm.data.v[j].vector
                 arm._Rj[l] = arm.data.oMi[j].rotation
+            # one pass with the linear drag only, one with the quadratic only
+            Z, c = self._Z6, self._still
             fluid_wrenches_kernel(
                 arm._V,
-                self._Z6,
+                Z,
                 arm._Rj,
                 arm.A,
                 arm.Rjh,
                 arm.MA,
                 arm.Dl,
-                self._Z6,
+                Z,
                 arm.rhoV,
-                self._still,
+                c,
                 arm.g,
                 self._WA,
                 self._WB,
@@ -161,15 +185,15 @@ class Regressor:
             Y[:, d.start : d.start + nl] = self._cols
             fluid_wrenches_kernel(
                 arm._V,
-                self._Z6,
+                Z,
                 arm._Rj,
                 arm.A,
                 arm.Rjh,
                 arm.MA,
-                self._Z6,
+                Z,
                 arm.Dq,
                 arm.rhoV,
-                self._still,
+                c,
                 arm.g,
                 self._WA,
                 self._WB,
@@ -178,17 +202,20 @@ class Regressor:
             link_columns_kernel(Jj, self._WD, self._cols)
             Y[:, d.start + nl : d.stop] = self._cols
         f = g["friction"]
-        Y[np.arange(n), f.start + np.arange(n)] = v
-        Y[np.arange(n), f.start + n + np.arange(n)] = np.tanh(v / arm.v_eps)
+        idx = np.arange(n)
+        Y[idx, f.start + idx] = v
+        Y[idx, f.start + n + idx] = np.tanh(v / arm.v_eps)
+
+    def _environment_columns(self, Y, x, xd, xdd, J, gate):
+        """J^T n [n . xdd, n . xd, n . (x - x_s0), -1] while in contact (gate = 1), into Y."""
         if gate and J is not None:
             nrm = self.normal
             jn = J.T @ nrm
-            e = g["environment"]
-            Y[:, e.start + 0] = jn * float(nrm @ xdd_r)
+            e = self.groups["environment"]
+            Y[:, e.start + 0] = jn * float(nrm @ xdd)
             Y[:, e.start + 1] = jn * float(nrm @ xd)
             Y[:, e.start + 2] = jn * float(nrm @ (x - self.x_s0))
             Y[:, e.start + 3] = -jn
-        return Y
 
 
 class ASMC:
@@ -257,7 +284,11 @@ class ASMC:
         qdd_r = Jinv @ (xdd_r - Jd @ qd_r)  # d/dt (Pi x_dot_r)
         s = Jinv @ phi  # Pi phi (joint part)
         gate = 1.0 if float(f_s @ f_s) > 0.0 else 0.0
-        Y = reg.columns(q, v, qd_r, qdd_r, x, xd, xdd_r, J, gate)  # eq. (17)
+        acc = (v - st["v_prev"]) / T  # backward difference, for W only
+        xdd = J @ acc + Jd @ v
+        Y, Ya = reg.columns_pair(
+            q, v, qd_r, qdd_r, acc if a.composite else None, x, xd, xdd_r, xdd, J, gate
+        )  # eq. (17)
         th = st["theta_hat"]
         eta_h = st["eta_hat"]
         qn = float(np.linalg.norm(q))
@@ -269,9 +300,6 @@ class ASMC:
         # composite term: W = lambda_f/(s + lambda_f) [Y(q, v, v, a)], E_w = W theta_hat - tau_f   (24), (25)
         grad = Y.T @ s
         if a.composite:
-            acc = (v - st["v_prev"]) / T
-            xdd = J @ acc + Jd @ v
-            Ya = reg.columns_actual(q, v, acc, x, xd, xdd, J, gate)
             W = self.af * st["W"] + (1.0 - self.af) * Ya  # eq. (24)
             e_w = W @ th - st["tau_f"]  # eq. (25), joint space
             grad = grad + W.T @ e_w
