@@ -135,6 +135,10 @@ class _Buffers:
 
 
 _LOCAL = threading.local()
+# One batch kernel at a time per process: numba's workqueue threading layer (the fallback when neither
+# OpenMP nor TBB is available) must not be entered from two threads at once, e.g. by a Dask worker with
+# several threads.  A batch already uses every core it is given.
+_KERNEL_LOCK = threading.Lock()
 
 
 @njit(parallel=True, cache=True)
@@ -403,8 +407,9 @@ def _run_slab(configs, lo, hi, n_samples, keys, noisy, logged, X_all, out_acc, c
     code_s = code[lo:hi]
     nl_s = n_logged[lo:hi]
     block = max(1, min(int(block), math.ceil(Bs / (4 * numba.get_num_threads()))))
-    _batch_kernel(X, C, H, P, sigs, sig_index, n_samples[lo:hi], sub, noises, noise_index,
-                  np.zeros((0, 6)), logs_arr, log_index, scratch, acc, t_tr, code_s, nl_s, block)
+    with _KERNEL_LOCK:
+        _batch_kernel(X, C, H, P, sigs, sig_index, n_samples[lo:hi], sub, noises, noise_index,
+                      np.zeros((0, 6)), logs_arr, log_index, scratch, acc, t_tr, code_s, nl_s, block)
     for i, b in enumerate(range(lo, hi)):
         j = log_index[i]
         if j >= 0:

@@ -366,8 +366,25 @@ def _chunk_task(spec: _Spec, index: int, start: int, stop: int, log: set[int]) -
                 log=sorted(i - start for i in log if start <= i < stop))
 
 
-def run_chunk(task: dict, threads: int | None = None) -> dict:
-    """Run one chunk (a dict made by the study); returns plain arrays (picklable, for Dask)."""
+def _worker_threads() -> int | None:
+    """Threads of the Dask worker this runs on (None outside a worker)."""
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+    except (ImportError, ValueError):
+        return None
+    state = getattr(w, "state", None)
+    return int(getattr(state, "nthreads", None) or getattr(w, "nthreads", 1) or 1)
+
+
+def run_chunk(task: dict, threads: int | str | None = None) -> dict:
+    """Run one chunk (a dict made by the study); returns plain arrays (picklable, for Dask).
+
+    ``threads``: numba threads for the batch (None: all; ``"worker"``: the Dask worker's threads).
+    """
+    if threads == "worker":
+        threads = _worker_threads()
     base = Config.from_dict(task["base"])
     n = task["stop"] - task["start"]
     keys = list(task["params"])
@@ -485,7 +502,7 @@ def _run_dask(spec, tasks, retries, on_done, client):
     token = hashlib.sha256(f"{time.time_ns()}".encode()).hexdigest()[:8]
     futures = {}
     for task in tasks:
-        fut = client.submit(run_chunk, task, 1, key=f"uwteleop-chunk-{task['index']}-{token}",
+        fut = client.submit(run_chunk, task, "worker", key=f"uwteleop-chunk-{task['index']}-{token}",
                             retries=retries, pure=False)
         futures[fut.key] = (fut, task)
     failures = []
