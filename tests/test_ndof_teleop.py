@@ -142,3 +142,53 @@ def test_singularity_warns_and_keeps_running():
     with pytest.warns(SingularityWarning, match="near singular"):
         traj = simulate("alpha3-free", **{"sim.t_final": 0.05, "asmc.sigma_warn": 10.0})
     assert np.isfinite(traj["tau_s_0"]).all()
+
+
+def test_intermittent_contact_is_met_and_left(tmp_path):
+    """Fig. 6 in n-DOF: the surface 4 cm below the start is met about 1 s in and left again."""
+    traj = simulate("planar2-intermittent", **{"sim.t_final": 3.0})
+    (t0, t1), *_ = traj.metrics["contact_intervals"]
+    assert 0.7 < t0 < 1.5 and t1 < 2.95
+    # no force while apart, never a pulling force (unilateral eq. 2); normal is -z: f_s_1 <= 0
+    f = traj["f_s_1"]
+    assert np.all(f <= 0.0) and np.all(traj["f_s_0"] == 0.0)
+    assert np.all(f[traj.t < t0 - 0.01] == 0.0)
+    # the trajectory saves and loads without loss
+    p = traj.save(tmp_path / "run.npz")
+    back = type(traj).load(p)
+    assert back.metrics == json.loads(json.dumps(traj.metrics)) and back.settings == traj.settings
+    np.testing.assert_array_equal(back["x_s_1"], traj["x_s_1"])
+
+
+def test_unilateral_contact_with_environment_mass():
+    """Eq. (2) with m_e > 0: the object's mass moves with the tool only while in contact."""
+    from uwteleop.ndof.engine import Setup
+
+    cfg = FAMILY.resolve("alpha3-contact", overrides={"environment.m_e": 0.5, "sim.t_final": 0.1})
+    S = Setup(cfg)
+    q, v, tau = S.q_s0, np.zeros(3), np.zeros(3)
+    a0, f0, *_ = S.slave_accel(0.0, q, v, tau)
+    # on the surface at rest: no force; 2 mm in, pressing at 1 cm/s: k_e delta + b_e delta_dot
+    assert not f0.any()
+    x, J, _ = S.slave.task(q, v)
+    x_in, xd_in = x + 0.002 * S.normal, 0.01 * S.normal
+    f_n, on = S.contact(x_in, xd_in)
+    assert on and f_n == pytest.approx(1000.0 * 0.002 + 50.0 * 0.01)
+    assert S.contact(x_in, -5 * xd_in) == (0.0, False)  # leaving fast: the surface cannot pull
+    assert S.contact(x - 0.002 * S.normal, xd_in) == (0.0, False)  # apart
+    # in contact the object's 0.5 kg moves with the tool: the same push accelerates the tool less
+    q_in = q + np.linalg.solve(J, 0.002 * S.normal)
+    push = J.T @ (5.0 * S.normal)
+    v_in = np.linalg.solve(J, xd_in)
+    a_c, f_c, *_ = S.slave_accel(0.0, q_in, v_in, push)
+    S2 = Setup(cfg.with_overrides({"environment.m_e": 0.0}))
+    a_0, f_0, *_ = S2.slave_accel(0.0, q_in, v_in, push)
+    assert f_c[2] < 0.0 and f_c[:2].tolist() == [0.0, 0.0]
+    # f_s = n (m_e delta_dd + spring-damper): the extra force is the object's inertia, m_e delta_dd
+    _, J_in, jdv_in = S.slave.task(q_in, v_in)
+    delta_dd = float(S.normal @ (J_in @ a_c + jdv_in))
+    np.testing.assert_allclose(f_c - f_0, S.normal * 0.5 * delta_dd, rtol=1e-9, atol=1e-12)
+    # and the push accelerates the tool along the normal less with the object's mass attached
+    assert float(S.normal @ (J_in @ a_c + jdv_in)) < float(S.normal @ (J_in @ a_0 + jdv_in))
+    traj = FAMILY.simulate_config(cfg, "alpha3-contact")
+    assert np.isfinite(traj["f_s_2"]).all()
