@@ -215,6 +215,18 @@ def test_bad_input(call, match):
         call()
 
 
+@pytest.mark.parametrize("address", ["notanaddress", "foo://bar:1", "tcp://"])
+def test_malformed_scheduler_address(address):
+    with pytest.raises(uwteleop.ConfigError, match="not a valid address"):
+        sweep("free", {"asmc.K_d": [100.0]}, overrides=T_SHORT, scheduler=address, timeout=1.0)
+
+
+def test_existing_cluster_by_address(client, mc_local):
+    ds = montecarlo("intermittent", DIST, n=24, seed=7, overrides=T_SHORT, chunk_size=5, log=[2, 17],
+                    scheduler=client.scheduler.address)
+    xr.testing.assert_identical(ds, mc_local)
+
+
 def test_unreachable_scheduler_fails_fast():
     t0 = time.perf_counter()
     with pytest.raises(uwteleop.ConfigError, match="cannot reach the Dask scheduler"):

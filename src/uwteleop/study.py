@@ -465,8 +465,11 @@ def _dask_client(scheduler, workers: int | None, timeout: float):
     if not isinstance(scheduler, str):
         raise ConfigError(f"scheduler = {scheduler!r}: must be an address like 'tcp://host:8786'")
     addr = scheduler if "://" in scheduler else f"tcp://{scheduler}"
+    _probe(scheduler, addr, timeout)
     try:
         client = Client(addr, timeout=f"{timeout}s")
+    except ValueError as exc:
+        raise ConfigError(f"scheduler = {scheduler!r}: not a valid address ({exc})") from None
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s "
                           f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
@@ -475,6 +478,29 @@ def _dask_client(scheduler, workers: int | None, timeout: float):
         yield client
     finally:
         client.close()
+
+
+def _probe(scheduler: str, addr: str, timeout: float) -> None:
+    """A plain TCP connection to a tcp:// scheduler first: a wrong address or a closed port fails at
+    once, with a clear message, and leaves no half-made Client behind."""
+    import socket
+
+    from distributed.comm import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(addr)
+        if scheme != "tcp":
+            return
+        host, port = parse_host_port(loc)
+    except ValueError as exc:
+        raise ConfigError(f"scheduler = {scheduler!r}: not a valid address ({exc}); "
+                          "e.g. tcp://host:8786") from None
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s "
+                          f"({exc.strerror or type(exc).__name__}); is it running, and is the address "
+                          "right?") from None
 
 
 def _failure(spec: _Spec, task: dict, exc: BaseException, tb: str) -> dict:

@@ -303,7 +303,8 @@ def _handler(kind: str):
         t0 = time.perf_counter()
         try:
             ds = fn(**spec, scheduler=args.scheduler, workers=args.workers, out=out,
-                    resume=args.resume, force=args.force, progress=not args.quiet)
+                    resume=args.resume, force=args.force, progress=not args.quiet,
+                    timeout=args.timeout)
         except st.StudyError as exc:
             print(f"error: {exc}", file=sys.stderr)
             if exc.partial is not None and exc.partial.sizes["run"]:
@@ -335,6 +336,8 @@ def add_subcommands(subparsers) -> None:
         p.add_argument("file", metavar="FILE.toml", help="the study file")
         p.add_argument("--scheduler", metavar="ADDR", default=None,
                        help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster")
+        p.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                       help="seconds to wait for the scheduler at --scheduler")
         p.add_argument("--workers", type=int, default=None, metavar="N",
                        help="run on a Dask LocalCluster of N worker processes (default: in this process)")
         p.add_argument("--out", metavar="DIR", default=None, help="output folder (default studies/STEM)")
