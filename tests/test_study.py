@@ -181,8 +181,11 @@ def test_netcdf_round_trip_pandas_and_resume(tmp_path, mc_local):
     # another study does not resume in the folder; force starts it again
     with pytest.raises(uwteleop.ConfigError, match="different study"):
         montecarlo("intermittent", DIST, n=24, seed=8, overrides=T_SHORT, out=out, resume=True)
+    (out / "notes.txt").write_text("mine")
     montecarlo("intermittent", DIST, n=3, seed=8, overrides=T_SHORT, out=out, force=True)
     assert load_study(out).sizes["run"] == 3
+    assert len(list((out / "chunks").glob("chunk_*.npz"))) == 1
+    assert (out / "notes.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize("call, match", [
@@ -209,6 +212,7 @@ def test_netcdf_round_trip_pandas_and_resume(tmp_path, mc_local):
     (lambda: montecarlo("free", {"slave.m_s": ("normal", 1.0, 5.0)}, 50, 0), "slave.m_s"),
     (lambda: montecarlo("free", {"asmc.K_d": ("uniform", 1.0, 2.0)}, 3000, 0, log=True), "GB"),
     (lambda: sweep("free", {"asmc.K_d": [1.0]}, log=[5]), "run indices"),
+    (lambda: sweep("free", {"asmc.K_d": [1.0]}, resume=True), "resume needs out"),
 ])
 def test_bad_input(call, match):
     with pytest.raises(uwteleop.ConfigError, match=match):

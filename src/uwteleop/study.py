@@ -569,11 +569,10 @@ def _prepare_out(out: Path, fingerprint: str, resume: bool, force: bool) -> Path
             raise ConfigError(f"output folder {str(out)!r} is not empty; use resume to continue the study "
                               "in it, or force to overwrite it")
         if force and not (resume and same):
-            for p in out.iterdir():
-                if p.is_dir():
-                    shutil.rmtree(p)
-                else:
-                    p.unlink()
+            # start again: drop what a study wrote (other files in the folder are left alone)
+            shutil.rmtree(out / "chunks", ignore_errors=True)
+            for name in ("study.json", "study.nc", "partial.nc"):
+                (out / name).unlink(missing_ok=True)
     (out / "chunks").mkdir(parents=True, exist_ok=True)
     return out
 
@@ -591,6 +590,8 @@ def run_study(spec: _Spec, *, log=False, scheduler=None, workers: int | None = N
     """Run a study spec (made by :func:`sweep` / :func:`montecarlo`) and return its Dataset."""
     n = spec.n_runs
     logged = _log_runs(log, n)
+    if resume and out is None:
+        raise ConfigError("resume needs out: the folder that holds the study's chunks")
     use_dask = scheduler is not None or workers is not None
     if chunk_size is None:
         chunk_size = _default_chunk(n, (workers or 2) if use_dask else None)
