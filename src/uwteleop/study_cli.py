@@ -282,6 +282,13 @@ def _summary(ds) -> str:
     return "\n".join(lines)
 
 
+def _remove_outputs(out: Path) -> None:
+    """Drop the files an earlier study command wrote into ``out`` (for --force); nothing else."""
+    names = ["runs.csv", "summary.md", "histograms.png", "stability_map.png"]
+    for p in [out / n for n in names] + sorted(out.glob("metric_vs_*.png")):
+        p.unlink(missing_ok=True)
+
+
 def _handler(kind: str):
     def handler(args) -> int:
         from . import study as st
@@ -300,6 +307,8 @@ def _handler(kind: str):
             spec["chunk_size"] = args.chunk_size
         out = Path(args.out) if args.out else Path("studies") / Path(args.file).stem
         fn = st.sweep if kind == "sweep" else st.montecarlo
+        if args.force and not args.resume and out.is_dir():
+            _remove_outputs(out)
         t0 = time.perf_counter()
         try:
             ds = fn(**spec, scheduler=args.scheduler, workers=args.workers, out=out,
