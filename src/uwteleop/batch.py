@@ -11,7 +11,10 @@ held inputs (2,), the parameter vector p of :func:`uwteleop.sim.pack`, and a met
                 metrics.accumulate_row(acc[b], row)
 
 Time-only signals (:func:`uwteleop.signals.signal_table`) are computed once per *signal group*: the
-members whose signal parameters (``SIGNAL_KEYS``) agree share one table.  Every member calls the very
+members whose signal parameters (``SIGNAL_KEYS``) agree share one table; tables of different groups are
+assembled column by column (``COLUMN_KEYS``), each column computed once per distinct value of the keys
+it reads, with the functions of :mod:`uwteleop.signals` (runs that differ in the added mass share the
+operator's force and the disturbance).  Every member calls the very
 functions :func:`uwteleop.simulate` calls (``sim.step_period``, ``sim.sense_and_control``,
 ``metrics.accumulate``) on the same inputs, so a batch gives bit for bit the trajectories and metrics of
 B single runs; ``tests/test_batch.py`` checks it.
