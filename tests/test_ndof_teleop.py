@@ -192,3 +192,28 @@ def test_unilateral_contact_with_environment_mass():
     assert float(S.normal @ (J_in @ a_c + jdv_in)) < float(S.normal @ (J_in @ a_0 + jdv_in))
     traj = FAMILY.simulate_config(cfg, "alpha3-contact")
     assert np.isfinite(traj["f_s_2"]).all()
+
+
+@pytest.mark.parametrize("name", ["alpha3-free", "planar2-free"])
+def test_hand_and_master_are_one_body(name):
+    """master_accel (aba with the hand's mass on the handle, its weight cancelled) equals the explicit
+    (H_m + m_op J^T J) a = u + J^T (f_op - b_op xd - k_op dx - m_op Jdot v) - c - g - F (MODEL.md)."""
+    from uwteleop.ndof.arm import Fluid
+    from uwteleop.ndof.engine import Setup
+
+    S = Setup(FAMILY.resolve(name, overrides={"master.friction_scale": 3.0}))
+    op, nom = S.cfg.operator, S.master_nom
+    rng = np.random.default_rng(11)
+    for t in (0.3, 1.7):
+        q = S.q_m0 + 0.1 * rng.normal(size=S.n)
+        v, u = rng.normal(size=S.n), 0.1 * rng.normal(size=S.n)
+        a, f_h, x, xd, xdd, J = S.master_accel(t, q, v, u)
+        _, J2, jdv = nom.task(q, v)
+        f_ext = S.f_op(t) - op.b_op * J2 @ v - op.k_op * (x - S.x_m0) - op.m_op * jdv
+        H = nom.mass_matrix(q) + op.m_op * J2.T @ J2
+        b = nom.inverse_dynamics(q, v, 0 * v, Fluid(s_F=3.0))
+        a_ref = np.linalg.solve(H, u + J2.T @ f_ext - b)
+        np.testing.assert_allclose(a, a_ref, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            f_h, f_ext + op.m_op * jdv - op.m_op * (J2 @ a_ref + jdv), rtol=1e-9, atol=1e-9
+        )

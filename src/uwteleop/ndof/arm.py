@@ -670,7 +670,7 @@ class Arm:
         if payload > 0.0:
             tf = model.frames[self.task_frame]
             model.inertias[tf.parentJoint] = model.inertias[tf.parentJoint] + pin.Inertia(
-                payload, tf.placement.translation, np.eye(3) * 1e-6 * payload
+                payload, tf.placement.translation, np.zeros((3, 3))
             )
         self.model = model
         self.data = model.createData()

@@ -16,6 +16,7 @@ import warnings
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import SimulationDiverged
 from ..signals import f_op_star
@@ -37,7 +38,8 @@ class Setup:
         m_folder = cfg.arm.master_dir or cfg.arm.master
         self.slave = load_arm(s_folder, payload=sl.payload, v_eps=sl.v_eps)  # truth
         self.slave_nom = load_arm(s_folder, v_eps=sl.v_eps)  # the ASMC's own model
-        self.master = load_arm(m_folder, v_eps=ma.v_eps)  # truth
+        # truth; the hand's mass rides on the handle as a point mass (hand and master are one body)
+        self.master = load_arm(m_folder, v_eps=ma.v_eps, payload=cfg.operator.m_op)
         self.master_nom = load_arm(m_folder, v_eps=ma.v_eps)  # the DOB's model
         n = self.slave.n
         cfg.check_dof(n, self.master.n)
@@ -46,6 +48,7 @@ class Setup:
         self.q_m0 = self.master.q0.copy()
         self.x_s0 = self.slave.task(self.q_s0, np.zeros(n))[0]
         self.x_m0 = self.master.task(self.q_m0, np.zeros(n))[0]
+        self._hand_weight = cfg.operator.m_op * self.master.g[list(self.master.axes)]
         nrm = np.array(env.normal, float)
         self.normal = nrm / np.linalg.norm(nrm) if np.linalg.norm(nrm) > 0 else nrm
         self.p_wall = self.x_s0 + env.distance * self.normal
@@ -116,16 +119,21 @@ class Setup:
 
     # -- plants -----------------------------------------------------------------------------------
     def master_accel(self, t, q, v, u_m):
-        """Master + hand as one body (MODEL.md), joint space; returns (a_m, f_h, x_m, xd_m, xdd_m, J_m)."""
+        """Master + hand as one body (MODEL.md), joint space; returns (a_m, f_h, x_m, xd_m, xdd_m, J_m).
+
+            (H_m + m_op J^T J) a + c + g_m + F_m = u_m + J^T (f_op* - b_op xd - k_op (x - x_m0) - m_op Jdot v)
+
+        computed by ``aba`` on the device model with the hand's mass as a point mass at the handle (its
+        weight cancelled: the operator carries their own arm); f_h = f_op* - (m_op xdd + b_op xd + k_op dx).
+        """
         op, arm = self.cfg.operator, self.master
         x, J, jdv = arm.task(q, v)
         xd = J @ v
-        f_ext = self.f_op(t) - op.b_op * xd - op.k_op * (x - self.x_m0) - op.m_op * jdv
-        H = arm.mass_matrix(q) + op.m_op * (J.T @ J)
-        b = arm.inverse_dynamics(q, v, np.zeros(self.n), Fluid(s_F=self.cfg.master.friction_scale))
-        a = solve_kernel(H, u_m + J.T @ f_ext - b)
+        f_spring = self.f_op(t) - op.b_op * xd - op.k_op * (x - self.x_m0)
+        tau = u_m + J.T @ (f_spring - self._hand_weight) - arm.friction(v, self.cfg.master.friction_scale)
+        a = pin.aba(arm.model, arm.data, q, v, tau)
         xdd = J @ a + jdv
-        f_h = f_ext + op.m_op * jdv - op.m_op * xdd  # = f_op* - (m_op xdd + b_op xd + k_op dx)
+        f_h = f_spring - op.m_op * xdd
         return a, f_h, x, xd, xdd, J
 
     def contact(self, x, xd):
