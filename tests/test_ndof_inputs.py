@@ -136,6 +136,10 @@ def test_config_errors_name_key_value_allowed():
         cfg.with_overrides({"arm.slave": "kraft"})
     with pytest.raises(ConfigError, match=r"slave\.current.*3 numbers"):
         cfg.with_overrides({"slave.current": [1.0]})
+    with pytest.raises(ConfigError, match=r"operator\.f_op_amp1 = 'up': must be an array of numbers"):
+        cfg.with_overrides({"operator.f_op_amp1": "up"})
+    with pytest.raises(ConfigError, match=r"environment\.normal\[1\] = 'z': must be a number"):
+        cfg.with_overrides({"environment.normal": [0.0, "z"]})
     with pytest.raises(ConfigError, match=r"dob\.tau_c"):
         cfg.with_overrides({"dob.tau_c": 0.0015})
 

@@ -41,14 +41,19 @@ MASTER_PRESETS = ("planar2_master", "phantom3")
 
 
 class _NSection(_Section):
-    """_Section plus free-text fields (``P(..., choices=None)`` on a str: any string)."""
+    """_Section plus free-text fields (``P(..., choices=None)`` on a str: any string) and per-axis arrays
+    of free length (checked against the arm by :meth:`NdofConfig.check_dof`)."""
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            if isinstance(f.default, str) and f.metadata["choices"] is None:
-                v = getattr(self, f.name)
-                if not isinstance(v, str):
-                    raise ConfigError(f"{self.SECTION}.{f.name} = {v!r}: must be a string")
+            v = getattr(self, f.name)
+            if isinstance(f.default, str) and f.metadata["choices"] is None and not isinstance(v, str):
+                raise ConfigError(f"{self.SECTION}.{f.name} = {v!r}: must be a string")
+            if isinstance(f.default, tuple) and f.metadata["length"] is None:
+                if isinstance(v, str) or not isinstance(v, (list, tuple)) or not v:
+                    raise ConfigError(
+                        f"{self.SECTION}.{f.name} = {v!r}: must be an array of numbers, one per task axis"
+                    )
         super().__post_init__()
 
 
@@ -64,7 +69,7 @@ class ArmParams(_NSection):
 
 
 @dataclass(frozen=True)
-class OperatorParams(_Section):
+class OperatorParams(_NSection):
     """Operator hand, one 1-DOF impedance per task axis of the master (MODEL.md, n-DOF form of Sec. 6):
 
         f_h = f_op*(t) - (m_op a_m + b_op v_m + k_op (x_m - x_m0))       (per axis)
@@ -90,7 +95,7 @@ class OperatorParams(_Section):
 
 
 @dataclass(frozen=True)
-class MasterParams(_Section):
+class MasterParams(_NSection):
     """Master device (true plant), joint space, with the hand attached (MODEL.md):
 
         (H_m + J^T M_op J) a + c_m + g_m + F_m(v) = u_m + J^T (f_op* - M_op Jdot v - B_op xd - K_op dx)
@@ -109,7 +114,7 @@ class MasterParams(_Section):
 
 
 @dataclass(frozen=True)
-class DOBParams(_Section):
+class DOBParams(_NSection):
     """One disturbance observer per master joint, eqs. (28)-(33), nominal model m_n,i s^2 + b_n,i s with
     m_n,i the diagonal of the nominal inertia at x_m0 and b_n,i the URDF damping (MODEL.md); the design is
     :func:`uwteleop.control.dob_discrete`, the per-sample step :func:`uwteleop.control.master_control`."""
@@ -122,7 +127,7 @@ class DOBParams(_Section):
 
 
 @dataclass(frozen=True)
-class SlaveParams(_Section):
+class SlaveParams(_NSection):
     """True slave vs the files' (nominal) values: the uncertainties rho of eq. (8) (ours, MODEL.md).
 
     added mass s_A(t) = added_mass_scale + added_mass_var (1 - cos 2 pi f t) / 2   (the paper's m_ad(t),
@@ -144,7 +149,7 @@ class SlaveParams(_Section):
 
 
 @dataclass(frozen=True)
-class EnvironmentParams(_Section):
+class EnvironmentParams(_NSection):
     """Environment, eq. (2) in task space, unilateral: a flat surface with unit normal n (task axes),
     through the point x_s0 + distance n (x_s0: the slave's initial tool position).  With
     delta = n . (x_s - p):
@@ -165,7 +170,7 @@ class EnvironmentParams(_Section):
 
 
 @dataclass(frozen=True)
-class ASMCParams(_Section):
+class ASMCParams(_NSection):
     """Task-space adaptive sliding mode slave controller, eqs. (16)-(25) with eq. (3)'s Pi = [J^-1; I]
     and the signs of MODEL.md (see :mod:`uwteleop.ndof.controller`).
 
@@ -199,7 +204,7 @@ class ASMCParams(_Section):
 
 
 @dataclass(frozen=True)
-class SimParams(_Section):
+class SimParams(_NSection):
     """Sampled-data engine: both controllers every T with zero-order hold, plants by RK4 substeps."""
 
     SECTION = "sim"

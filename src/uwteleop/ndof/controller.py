@@ -222,7 +222,8 @@ class ASMC:
     """Task-space ASMC (eqs. 16-25).  State is a dict passed in and returned (DESIGN.md):
 
     ``theta_hat`` (p,), ``eta_hat`` (3,), ``W`` (n, p) filtered regressor, ``tau_f`` (n,) filtered torque,
-    ``v_prev`` (n,) last joint velocity (backward-difference acceleration for W), ``v_mf`` (n,).
+    ``v_prev`` (n,) last joint velocity (backward-difference acceleration for W).  The object keeps
+    only diagnostics (smallest singular value seen, whether it has warned).
     """
 
     def __init__(self, arm: Arm, asmc, T: float, normal, x_s0):
@@ -254,7 +255,6 @@ class ASMC:
             W=np.zeros((n, p)),
             tau_f=np.zeros(n),
             v_prev=np.array(v0, float),
-            v_mf=None,
         )
 
     def step(self, t, q, v, x_d, xd_d, xdd_d, f_s, st):
