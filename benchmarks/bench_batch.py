@@ -76,12 +76,13 @@ def configs(n: int, vary_signals: bool = False):
     return [base.with_overrides({key: float(v)}) for v in rng.uniform(lo, hi, n)]
 
 
-def best(fn, repeats: int) -> float:
+def best(fn, repeats: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of the fastest of ``repeats`` calls; CPU sums this process's threads."""
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        out.append(time.perf_counter() - t0)
+        out.append((time.perf_counter() - t0, time.process_time() - c0))
     return min(out)
 
 
@@ -105,26 +106,27 @@ def main() -> None:
     engine = {}
     for B in sizes:
         cf = configs(B)
-        wall = best(lambda cf=cf: run_batch(cf), reps if B < 10_000 else 1)
+        wall, cpu = best(lambda cf=cf: run_batch(cf), reps if B < 10_000 else 2)
         engine[B] = wall
-        rows.append((f"batched engine, B = {B:,}", wall, B * T_FINAL / wall))
+        rows.append((f"batched engine, B = {B:,}", wall, cpu, B * T_FINAL / wall))
     B_sig = min(n_big, 1000)
     cf = configs(B_sig, vary_signals=True)
-    wall = best(lambda: run_batch(cf), 1)
-    rows.append((f"batched engine, B = {B_sig:,}, each run its own signal table", wall,
+    wall, cpu = best(lambda: run_batch(cf), 2)
+    rows.append((f"batched engine, B = {B_sig:,}, each run its own signal table", wall, cpu,
                  B_sig * T_FINAL / wall))
 
     # 2. the whole study in-process
-    wall_study = best(lambda: montecarlo(SCENARIO, DIST, n_big, 1, overrides={"sim.t_final": T_FINAL}), 1)
-    rows.append((f"montecarlo(n = {n_big:,}) in-process, whole study", wall_study,
-                 n_big * T_FINAL / wall_study))
+    wall, cpu = best(lambda: montecarlo(SCENARIO, DIST, n_big, 1, overrides={"sim.t_final": T_FINAL}),
+                     1 if args.quick else 2)
+    rows.append((f"montecarlo(n = {n_big:,}) in-process, whole study", wall, cpu, n_big * T_FINAL / wall))
 
     # 3. plain loop of simulate, a few runs, extrapolated
     n_loop = 50 if args.quick else 200
     cf = configs(n_loop)
-    wall = best(lambda: [uwteleop.simulate(c) for c in cf], 1)
+    wall, cpu = best(lambda: [uwteleop.simulate(c) for c in cf], 1)
     per_loop = wall / n_loop
-    rows.append((f"loop of simulate() ({n_loop} runs measured)", per_loop * n_big, 1.0 * T_FINAL / per_loop))
+    rows.append((f"loop of simulate() ({n_loop} runs measured)", per_loop * n_big, cpu / n_loop * n_big,
+                 T_FINAL / per_loop))
 
     # 4. python-control, a few runs, extrapolated
     per_ct = None
@@ -134,10 +136,10 @@ def main() -> None:
         n_ct = 1 if args.quick else 2
         cf = configs(n_ct)
         t_eval = np.arange(int(round(T_FINAL / 1e-3)) + 1) * 1e-3
-        wall = best(lambda: [peers.python_control_loop(c, t_eval) for c in cf], 1)
+        wall, cpu = best(lambda: [peers.python_control_loop(c, t_eval) for c in cf], 1)
         per_ct = wall / n_ct
         rows.append((f"python-control interconnect + input_output_response ({n_ct} runs measured)",
-                     per_ct * n_big, T_FINAL / per_ct))
+                     per_ct * n_big, cpu / n_ct * n_big, T_FINAL / per_ct))
     except Exception as exc:  # noqa: BLE001 - the peer is optional for this benchmark
         print(f"(python-control peer skipped: {exc})", file=sys.stderr)
 
@@ -154,8 +156,8 @@ def main() -> None:
         start = time.perf_counter() - t0
         kw = dict(overrides={"sim.t_final": T_FINAL})
         montecarlo(SCENARIO, DIST, 8, 0, scheduler=client, chunk_size=4, **kw)      # workers' JIT load
-        wall_dask = best(lambda: montecarlo(SCENARIO, DIST, n_dask, 1, scheduler=client, **kw), 1)
-        wall_local = best(lambda: montecarlo(SCENARIO, DIST, n_dask, 1, **kw), 1)
+        wall_dask = best(lambda: montecarlo(SCENARIO, DIST, n_dask, 1, scheduler=client, **kw), 2)[0]
+        wall_local = best(lambda: montecarlo(SCENARIO, DIST, n_dask, 1, **kw), 2)[0]
         client.close()
         cluster.close()
         dask_rows = [("LocalCluster start-up (2 workers)", start),
@@ -172,13 +174,15 @@ def main() -> None:
     print(f"Scenario '{SCENARIO}', {T_FINAL:g} s runs, T = 1 ms, 1 RK4 substep; trajectory-seconds per "
           "wall second (traj-s/s) = runs x 10 s / wall.")
     print()
-    print(f"| way | wall for its runs [s] | traj-s/s | batched B = {n_big:,} is x faster |")
-    print("|---|---|---|---|")
+    print(f"| way | wall for its runs [s] | CPU [s] | traj-s/s | batched B = {n_big:,} is x faster |")
+    print("|---|---|---|---|---|")
     top = n_big * T_FINAL / engine[n_big]
-    for name, wall, rate in rows:
-        print(f"| {name} | {wall:.3g} | {rate:,.0f} | {top / rate:.3g} |")
+    for name, wall, cpu, rate in rows:
+        print(f"| {name} | {wall:.3g} | {cpu:.3g} | {rate:,.0f} | {top / rate:.3g} |")
     print()
-    print("Rows 'loop of simulate()' and 'python-control' are measured on the runs stated and extrapolated "
+    print("CPU = process CPU time over all its threads (the batch runs on 2 numba threads): where other "
+          "processes share the cores, wall grows but CPU does not.  "
+          "Rows 'loop of simulate()' and 'python-control' are measured on the runs stated and extrapolated "
           f"to {n_big:,} runs (their cost is linear in the number of runs); python-control integrates "
           "the continuous-time loop (benchmarks/peers.py), not the sampled one.")
     if dask_rows:
