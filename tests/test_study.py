@@ -15,7 +15,8 @@ import xarray as xr
 import uwteleop
 from uwteleop.metrics import SCALAR_METRICS
 from uwteleop.scenarios import get_scenario
-from uwteleop.study import StudyError, grid_view, load_study, montecarlo, study_table, sweep
+from uwteleop.study import (StudyError, grid_view, load_study, montecarlo, run_config, study_table,
+                            sweep)
 
 T_SHORT = {"sim.t_final": 1.5}          # short runs keep the suite fast; the engine is the same
 DIST = {"slave.m_ad_amp": ("uniform", 2.5, 7.5), "environment.k_e": ("loguniform", 300.0, 3000.0),
@@ -60,6 +61,7 @@ def test_each_run_is_the_single_simulation_of_its_draws(mc_local):
     base = get_scenario("intermittent").config().with_overrides(T_SHORT)
     for r in (0, 2, 17, 23):
         ov = {k: ds[k].values[r].item() for k in json.loads(ds.attrs["parameters"])}
+        assert run_config(ds, r) == base.with_overrides(ov)
         traj = uwteleop.simulate(base.with_overrides(ov))
         for k in ("rms_pos_error", "max_force_error_steady", "chattering_tau_s", "peak_u_m"):
             assert ds[k].values[r] == traj.metrics[k], (r, k)

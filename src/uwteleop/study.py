@@ -4,7 +4,8 @@
     >>> ds = uwteleop.montecarlo("intermittent", {"slave.m_ad_amp": ("uniform", 2.5, 7.5),
     ...                                            "environment.k_e": ("loguniform", 300, 3000)},
     ...                          n=10_000, seed=1)
-    >>> ds.to_dataframe()          # one row per run: parameters, metrics, divergence
+    >>> uwteleop.study.study_table(ds)     # pandas: one row per run (parameters, metrics, divergence)
+    >>> uwteleop.simulate(uwteleop.study.run_config(ds, 17))   # run 17 again, with its trajectory
 
 Any Config key can be swept or drawn (``Config.keys()``); a component of an array key is written
 ``"asmc.Gamma[2]"``.  A grid is ``{key: [values]}`` (several keys: their Cartesian product, the first
@@ -68,6 +69,7 @@ from .scenarios import get_scenario
 from .trajectory import atomic_write_bytes, atomic_write_text
 
 __all__ = ["sweep", "montecarlo", "run_study", "load_study", "save_study", "study_table", "grid_view",
+           "run_config",
            "StudyError", "add_subcommands",
            "DISTRIBUTIONS", "CHATTER_THRESHOLD"]
 
@@ -861,6 +863,21 @@ def study_table(ds):
     """One row per run (pandas DataFrame): parameters, metrics, divergence; no trajectories."""
     keep = [v for v in ds.data_vars if "run" in ds[v].dims and ds[v].dims == ("run",)]
     return ds[keep].to_dataframe()
+
+
+def run_config(ds, run: int) -> Config:
+    """The Config of one run of a study Dataset (its base config and its parameters): re-simulate it
+    with ``uwteleop.simulate(run_config(ds, r))`` to get the full trajectory of an interesting run."""
+    import tomllib
+
+    base = Config.from_dict(tomllib.loads(ds.attrs["base_config"]))
+    keys = json.loads(ds.attrs["parameters"])
+    try:
+        row = {k: ds[k].sel(run=run).values.item() for k in keys}
+    except KeyError:
+        raise ConfigError(f"run {run!r} is not in this study (runs {int(ds.run.min())} .. "
+                          f"{int(ds.run.max())})") from None
+    return _config_for(base, row)
 
 
 def grid_view(ds):
