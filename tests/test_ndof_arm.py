@@ -187,3 +187,32 @@ def test_compiled_kernels_equal_their_python_source():
     b = rng.normal(size=n)
     np.testing.assert_allclose(A.solve_kernel(H, b), np.linalg.solve(H, b), rtol=1e-12)
     np.testing.assert_allclose(A.solve_kernel.py_func(H, b), np.linalg.solve(H, b), rtol=1e-12)
+
+
+def test_neutral_buoyancy_cancels_gravity(tmp_path):
+    """rho V = m with the centre of buoyancy at the centre of mass: G(q) = 0 (buoyancy is rho V g up)."""
+    rho, m, d = 1025.0, 1.3, 0.4
+    (tmp_path / "arm.urdf").write_text(
+        '<robot name="one"><link name="base"/><link name="l1"><inertial>'
+        f'<origin xyz="{d} 0 0"/><mass value="{m}"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+        '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>'
+        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+        '<link name="tip"/><joint name="t" type="fixed"><parent link="l1"/><child link="tip"/>'
+        '<origin xyz="1 0 0"/></joint></robot>'
+    )
+    block = "{type: cylinder, radius: 0.05, length: 0.3, axis: x, volume: %r, center_of_buoyancy: [%r, 0, 0]}"
+    (tmp_path / "hydro.yaml").write_text(
+        f"medium: water\nfluid_density: {rho}\ntask: {{frame: tip, axes: [z]}}\n"
+        f"links:\n  l1: {block % (m / rho, d)}\n"
+    )
+    arm = load_arm(tmp_path)
+    z = np.zeros(1)
+    for q in (0.0, 0.7, -1.2):
+        q = np.array([q])
+        still = Fluid(s_D=0.0, s_F=0.0)
+        assert abs(arm.inverse_dynamics(q, z, z, still)[0]) < 1e-12
+        dry = Fluid(s_B=0.0, s_D=0.0, s_F=0.0)
+        assert arm.inverse_dynamics(q, z, z, dry)[0] == pytest.approx(
+            m * 9.81 * d * math.cos(q[0]), rel=1e-12
+        )
