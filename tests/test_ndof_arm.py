@@ -213,6 +213,7 @@ def test_neutral_buoyancy_cancels_gravity(tmp_path):
         still = Fluid(s_D=0.0, s_F=0.0)
         assert abs(arm.inverse_dynamics(q, z, z, still)[0]) < 1e-12
         dry = Fluid(s_B=0.0, s_D=0.0, s_F=0.0)
+        # about +y the link points along (cos q, 0, -sin q): U = -m g d sin q, G = -m g d cos q
         assert arm.inverse_dynamics(q, z, z, dry)[0] == pytest.approx(
-            m * 9.81 * d * math.cos(q[0]), rel=1e-12
+            -m * 9.81 * d * math.cos(q[0]), rel=1e-12
         )
