@@ -575,7 +575,10 @@ def _prepare_out(out: Path, fingerprint: str, resume: bool, force: bool) -> Path
             shutil.rmtree(out / "chunks", ignore_errors=True)
             for name in ("study.json", "study.nc", "partial.nc"):
                 (out / name).unlink(missing_ok=True)
-    (out / "chunks").mkdir(parents=True, exist_ok=True)
+    try:
+        (out / "chunks").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"output folder {str(out)!r}: cannot create it: {exc.strerror or exc}") from None
     return out
 
 
