@@ -159,7 +159,7 @@ def figures(traj: Trajectory) -> dict:
     axes_names = traj.settings.get("task_axes") or [str(i) for i in range(_per_axis(traj, "x_s").shape[1])]
     xd, xs = _per_axis(traj, "x_d"), _per_axis(traj, "x_s")
     fh, fr, fs = _per_axis(traj, "f_h"), _per_axis(traj, "f_r"), _per_axis(traj, "f_s")
-    ts, tm = _per_axis(traj, "tau_s"), _per_axis(traj, "tau_m")
+    ts, tm, um = _per_axis(traj, "tau_s"), _per_axis(traj, "tau_m"), _per_axis(traj, "u_m")
     n = xs.shape[1]
     figs = {}
 
@@ -204,9 +204,15 @@ def figures(traj: Trajectory) -> dict:
     for i in range(n):
         axs[i].plot(t, fh[:, i], label="f_h (hand on master)")
         axs[i].plot(t, fr[:, i], "--", label="f_r = k_force f_s (reflected)")
-        axs[i].plot(t, fs[:, i], ":", label="f_s (slave on object)")
-        axs[i].set_ylabel(f"{axes_names[i]} [N]")
-    axs[0].legend(loc="best", fontsize="small")
+        axs[i].set_ylabel(f"master {axes_names[i]} [N]")
+        # the slave's force is 1/k_force larger: its own axis on the right
+        ax2 = axs[i].twinx()
+        ax2.plot(t, fs[:, i], ":", color="tab:green", label="f_s (slave on object)")
+        ax2.set_ylabel(f"slave {axes_names[i]} [N]", color="tab:green")
+        if i == 0:
+            h1, l1 = axs[i].get_legend_handles_labels()
+            h2, l2 = ax2.get_legend_handles_labels()
+            axs[i].legend(h1 + h2, l1 + l2, loc="best", fontsize="small")
     axs[0].set_title("forces")
     axs[-1].set_xlabel("t [s]")
     fig.tight_layout()
@@ -216,7 +222,8 @@ def figures(traj: Trajectory) -> dict:
     a1, a2 = fig.subplots(2, 1, sharex=True)
     for i in range(ts.shape[1]):
         a1.plot(t, ts[:, i], label=f"tau_s_{i}")
-        a2.plot(t, tm[:, i], label=f"tau_m_{i}")
+        (line,) = a2.plot(t, um[:, i], label=f"u_m_{i} (actuator, DOB)")
+        a2.plot(t, tm[:, i], "--", color=line.get_color(), label=f"tau_m_{i} (eq. 34)")
     a1.set_ylabel("slave [N m]")
     a2.set_ylabel("master [N m]")
     a1.set_title("joint torques")
