@@ -18,8 +18,8 @@ def _norm_rows(traj, prefix, n):
     return np.linalg.norm(np.column_stack([traj[f"{prefix}_{i}"] for i in range(n)]), axis=1)
 
 
-# Bounds (measured over 4 s, 1 kHz: rms 0.03 / 0.12 / 0.28 mm, max 0.07 / 0.20 / 1.7 mm for planar2 /
-# alpha3 / oberon3) with a margin of about 3-5x.  Why sub-millimetre, not zero: the unknown part rho of
+# Bounds (measured over 4 s, 1 kHz: rms 0.02 / 0.11 / 0.30 mm, max 0.07 / 0.15 / 2.1 mm for planar2 /
+# alpha3 / oberon3) with a margin of about 2.5-7x.  Why sub-millimetre, not zero: the unknown part rho of
 # eq. (8) here is the 1 Hz added-mass swing (+50 %), +50 % drag, +20 % seal friction (30 N m on the
 # Oberon joints), the current's drag, and the contact force while the environment estimates converge;
 # the sliding loop answers with a stiffness of about K_d Lambda (40 kN/m planar2, 240 kN/m oberon3,
@@ -79,7 +79,7 @@ def test_trajectory_signals_metrics_figures(current_run):
 
 def test_composite_adaptation_helps_in_contact():
     """Eq. (20)'s prediction-error term W^T E_w: several times smaller tracking error in contact than
-    the Slotine-Li gradient alone (measured 0.03 vs 0.5 mm rms, planar2).  It does not identify k_e
+    the Slotine-Li gradient alone (measured 0.01 vs 0.65 mm rms, planar2).  It does not identify k_e
     itself: with the surface offset as a parameter, k_e and k_e * distance are nearly collinear for a
     short press (tracking is the claim, MODEL.md)."""
     on = simulate("planar2-contact", **{"sim.t_final": 2.0})
@@ -146,9 +146,9 @@ def test_singularity_warns_and_keeps_running():
 
 def test_intermittent_contact_is_met_and_left(tmp_path):
     """Fig. 6 in n-DOF: the surface 4 cm below the start is met about 1 s in and left again."""
-    traj = simulate("planar2-intermittent", **{"sim.t_final": 3.0})
+    traj = simulate("planar2-intermittent", **{"sim.t_final": 4.0})
     (t0, t1), *_ = traj.metrics["contact_intervals"]
-    assert 0.7 < t0 < 1.5 and t1 < 2.95
+    assert 0.7 < t0 < 1.5 and t1 < 3.95
     # no force while apart, never a pulling force (unilateral eq. 2); normal is -z: f_s_1 <= 0
     f = traj["f_s_1"]
     assert np.all(f <= 0.0) and np.all(traj["f_s_0"] == 0.0)
@@ -217,3 +217,17 @@ def test_hand_and_master_are_one_body(name):
         np.testing.assert_allclose(
             f_h, f_ext + op.m_op * jdv - op.m_op * (J2 @ a_ref + jdv), rtol=1e-9, atol=1e-9
         )
+
+
+def test_master_starts_at_rest_held_by_its_dob():
+    """Before t = 0 the device is held at q_m0 (u_m = g_m(q_m0), the observer in its steady state): with
+    no operator input nothing moves and the hand feels nothing; without the DOB it sags onto the hand."""
+    on = simulate("alpha3-free", **{"sim.t_final": 0.3, "operator.f_op_variant": "zero"})
+    q = np.column_stack([on[f"q_m_{i}"] for i in range(3)])
+    assert np.abs(q - q[0]).max() < 1e-9
+    assert _norm_rows(on, "f_h", 3).max() < 1e-9
+    assert _norm_rows(on, "x_s", 3).max() == pytest.approx(np.linalg.norm(on.settings["x_s0"]), abs=1e-5)
+    off = simulate(
+        "alpha3-free", **{"sim.t_final": 0.3, "operator.f_op_variant": "zero", "dob.enabled": False}
+    )
+    assert _norm_rows(off, "f_h", 3)[-1] > 0.1  # the hand now carries the device's weight [N]

@@ -91,7 +91,7 @@ class OperatorParams(_NSection):
         choices=("literal", "pi_t_over_4", "zero"),
     )
     f_op_amp1: tuple = P((2.0, 1.0, -2.0), "N", "A1 per axis, the 1 - cos(pi t/2) term (ours)")
-    f_op_amp2: tuple = P((1.0, 1.0, 0.5), "N", "A2 per axis, the two sine terms (ours)")
+    f_op_amp2: tuple = P((1.0, 1.0, -0.5), "N", "A2 per axis, the two sine terms (ours)")
 
 
 @dataclass(frozen=True)

@@ -325,7 +325,7 @@ class JointDOB:
     q_m0 and b_n,i its URDF damping.  Coupling, gravity and friction are the disturbance it cancels.
     """
 
-    def __init__(self, m_n, b_n, dob, T: float, reflection: bool, q0):
+    def __init__(self, m_n, b_n, dob, T: float, reflection: bool, q0, w0=None):
         n = len(m_n)
         self.n = n
         self.p = np.zeros((n, L1.N_P))
@@ -341,9 +341,14 @@ class JointDOB:
             p[L1.P_DOB_BW0 : L1.P_DOB_BW2 + 1] = Bd[:, 1]
             p[L1.P_DOB_C0 : L1.P_DOB_C2 + 1] = Cd[0]
             p[L1.P_DOB_DQ], p[L1.P_DOB_DW] = Dd[0, 0], Dd[0, 1]
-            if dob.enabled and q0[i] != 0.0:
-                # at rest at q0: a constant q_m passes through Q Z^q as 0 (as the 1-DOF engine does)
-                self.c[i, L1.C_Z0 : L1.C_Z2 + 1] = np.linalg.solve(np.eye(3) - Ad, Bd[:, 0] * q0[i])
+            if dob.enabled:
+                # at rest at q0 with a constant w0 = u_m + tau_h (the torque holding the device against
+                # gravity): the observer's steady state, d_hat = -w0 (Q(0) = 1, Z^q(0) = 0); the 1-DOF
+                # engine does the same for q0 with w0 = 0
+                w = 0.0 if w0 is None else float(w0[i])
+                self.c[i, L1.C_Z0 : L1.C_Z2 + 1] = np.linalg.solve(
+                    np.eye(3) - Ad, Bd[:, 0] * q0[i] + Bd[:, 1] * w
+                )
 
     def step(self, q, v, tau_h, tau_r):
         """(tau_m, u_m, d_hat), each (n,), at one sample; updates the observer states."""

@@ -65,7 +65,14 @@ class Setup:
             )
         H0 = self.master_nom.mass_matrix(self.q_m0)
         m_n = cfg.dob.m_n_scale * np.diag(H0)
-        self.dob = JointDOB(m_n, self.master_nom.damping, cfg.dob, cfg.sim.T, ma.reflection, self.q_m0)
+        # before t = 0 the device is held at rest at q_m0 by its actuators: u_m = g_m(q_m0) (ours)
+        z = np.zeros(n)
+        self.u_m0 = (
+            self.master_nom.inverse_dynamics(self.q_m0, z, z, Fluid(s_F=0.0)) if cfg.dob.enabled else z
+        )
+        self.dob = JointDOB(
+            m_n, self.master_nom.damping, cfg.dob, cfg.sim.T, ma.reflection, self.q_m0, self.u_m0
+        )
         self.m_n = m_n
         op = cfg.operator
         self._op = [
@@ -215,7 +222,7 @@ def simulate_config(cfg: NdofConfig, name: str = "custom", setup: Setup | None =
     log = np.full((N + 1, len(names)), np.nan)
     t_log = np.arange(N + 1) * T
     y = np.concatenate([S.q_m0, np.zeros(n), S.q_s0, np.zeros(n)])
-    u_m = np.zeros(n)
+    u_m = S.u_m0.copy()
     tau_s = np.zeros(n)
     st = S.asmc.initial_state(S.q_s0, np.zeros(n))
     k_pos, k_f = cfg.master.k_pos, cfg.master.k_force
