@@ -18,8 +18,22 @@ from .params import Config
 from .scenarios import SCENARIOS, Scenario, get_scenario
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "Config", "Scenario", "SCENARIOS", "Trajectory", "ConfigError",
-           "SimulationDiverged", "UwteleopError", "get_scenario", "__version__"]
+__all__ = ["simulate", "sweep", "montecarlo", "Config", "Scenario", "SCENARIOS", "Trajectory",
+           "ConfigError", "SimulationDiverged", "UwteleopError", "get_scenario", "__version__"]
+
+
+def sweep(*args, **kwargs):
+    """Parameter sweep over the product of a grid; see :func:`uwteleop.study.sweep`."""
+    from .study import sweep as _sweep
+
+    return _sweep(*args, **kwargs)
+
+
+def montecarlo(*args, **kwargs):
+    """Monte Carlo study over drawn parameters; see :func:`uwteleop.study.montecarlo`."""
+    from .study import montecarlo as _montecarlo
+
+    return _montecarlo(*args, **kwargs)
 
 
 def simulate(scenario="free", config: Config | None = None, **overrides) -> Trajectory:
@@ -39,6 +53,7 @@ def simulate(scenario="free", config: Config | None = None, **overrides) -> Traj
     ------
     ConfigError
         On an unknown key, a wrong type or a value out of range.
+    (n-DOF scenarios, e.g. ``"planar2-contact"``, run through :mod:`uwteleop.ndof`.)
     SimulationDiverged
         If the loop diverges; ``err.trajectory`` holds the samples computed before.
     """
@@ -46,6 +61,11 @@ def simulate(scenario="free", config: Config | None = None, **overrides) -> Traj
 
     if isinstance(scenario, Config):
         cfg, name = scenario, "custom"
+    elif isinstance(scenario, str) and scenario not in SCENARIOS:
+        from .scenarios import find_family
+
+        family = find_family(scenario)       # ConfigError listing every name if none has it
+        return family.simulate_config(family.resolve(scenario, None, overrides), scenario)
     else:
         sc = get_scenario(scenario)
         cfg, name = sc.config(config), sc.name

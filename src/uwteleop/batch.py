@@ -44,20 +44,12 @@ from . import metrics as M
 from . import signals as S
 from .errors import ConfigError
 from .params import Config
-from .sim import initial_controller_state, measurement_noise, pack, sense_and_control, step_period
+from .sim import (divergence, initial_controller_state, measurement_noise, pack, sense_and_control,
+                  step_period)
 
 __all__ = ["run_batch", "BatchResult", "SIGNAL_KEYS", "signal_group_key"]
 
-# The columns of signals.signal_table and the Config keys each one reads, besides the time grid
-# (sim.T, sim.substeps and the run length).  tests/test_batch.py checks both against signals.py.
-COLUMN_KEYS = {
-    S.SIG_F_OP: ("operator.f_op_variant", "operator.f_op_amp1", "operator.f_op_amp2",
-                 "operator.f_op_amp", "operator.f_op_freq"),
-    S.SIG_M_AD: ("slave.m_ad_amp", "slave.m_ad_freq"),
-    S.SIG_M_AD_DOT: ("slave.m_ad_amp", "slave.m_ad_freq", "slave.mass_rate"),
-    S.SIG_D: ("slave.d_amp", "slave.d_freq"),
-    S.SIG_TAU_DIST: ("master.dist_amp", "master.dist_freq"),
-}
+COLUMN_KEYS = S.COLUMN_KEYS
 GRID_KEYS = ("sim.T", "sim.substeps", "sim.t_final")
 SIGNAL_KEYS = GRID_KEYS + tuple(dict.fromkeys(k for keys in COLUMN_KEYS.values() for k in keys))
 
@@ -70,25 +62,11 @@ def n_samples_of(cfg: Config) -> int:
 
 
 _SIGNAL_FIELDS = tuple(tuple(k.split(".")) for k in SIGNAL_KEYS)
-_COLUMN_FIELDS = {c: tuple(tuple(k.split(".")) for k in keys) for c, keys in COLUMN_KEYS.items()}
 
 
 def signal_group_key(cfg: Config) -> tuple:
     """Members with equal keys share one signal table."""
     return tuple(getattr(getattr(cfg, s), f) for s, f in _SIGNAL_FIELDS)
-
-
-def _column(col: int, cfg: Config, t: np.ndarray):
-    """One column of :func:`uwteleop.signals.signal_table` (the same functions, the same grid)."""
-    if col == S.SIG_F_OP:
-        return S.f_op_star(t, cfg.operator)
-    if col == S.SIG_M_AD:
-        return S.m_ad(t, cfg.slave)
-    if col == S.SIG_M_AD_DOT:
-        return S.m_ad_dot(t, cfg.slave) if cfg.slave.mass_rate else 0.0
-    if col == S.SIG_D:
-        return S.disturbance(t, cfg.slave)
-    return S.master_disturbance(t, cfg.master)
 
 
 class _SignalColumns:
@@ -101,16 +79,15 @@ class _SignalColumns:
         self._cols: dict[tuple, object] = {}
 
     def fill(self, out: np.ndarray, cfg: Config, n_samples: int) -> None:
-        T, sub = cfg.sim.T, cfg.sim.substeps
-        gk = (T, sub, n_samples)
+        gk = (cfg.sim.T, cfg.sim.substeps, n_samples)
         t = self._grids.get(gk)
         if t is None:
-            t = self._grids[gk] = np.arange(2 * n_samples * sub + 1) * (T / (2.0 * sub))
-        for col, fields in _COLUMN_FIELDS.items():
-            ck = (col, gk) + tuple(getattr(getattr(cfg, s), f) for s, f in fields)
+            t = self._grids[gk] = S.time_grid(*gk)
+        for col in range(S.N_SIG):
+            ck = (col, gk) + S.column_key(col, cfg)
             v = self._cols.get(ck)
             if v is None:
-                v = self._cols[ck] = _column(col, cfg, t)
+                v = self._cols[ck] = S.signal_column(col, cfg, t)
             out[:t.size, col] = v
 
 
@@ -352,16 +329,8 @@ def run_batch(configs: Sequence[Config], *, log: bool | Iterable[int] | None = N
     div_v = np.full(B, np.nan)
     div_s = np.full(B, "", dtype=object)
     for b in np.flatnonzero(diverged):
-        cb, nl, T = int(code[b]), int(n_logged[b]), configs[b].sim.T
-        div_s[b] = L.WATCHED[cb - 1]
-        # as sim.simulate_config reports it
-        div_t[b] = (nl if cb <= 4 else nl - 1) * T
-        if cb <= 4:
-            div_v[b] = X_all[b, cb - 1]
-        elif cb == 5:
-            div_v[b] = last_rows[b, L.L_U_M]
-        elif cb == 6:
-            div_v[b] = last_rows[b, L.L_TAU_S]
+        div_t[b], div_s[b], div_v[b] = divergence(int(code[b]), int(n_logged[b]), X_all[b], last_rows[b],
+                                                  configs[b].sim.T)
     return BatchResult(configs=configs, names=names, metrics=met, diverged=diverged, divergence_t=div_t,
                        divergence_value=div_v, divergence_signal=div_s.astype(str), n_logged=n_logged,
                        logs=logs, wall_time=time.perf_counter() - t0)

@@ -7,11 +7,12 @@ Controller state (DOB filter state, alpha_hat, eta_hat, regressor filters) lives
 
 from __future__ import annotations
 
+import functools
 
 import numpy as np
-from ._jit import jit
 
 from . import layout as L
+from ._jit import jit
 
 __all__ = ["dob_continuous", "dob_discrete", "master_control", "slave_control", "control_sample", "sat"]
 
@@ -48,8 +49,11 @@ def dob_continuous(tau_c: float, m_n: float, b_n: float):
     return A, B, C, D
 
 
+@functools.lru_cache(maxsize=64)
 def dob_discrete(tau_c: float, m_n: float, b_n: float, T: float, method: str = "tustin"):
     """Discrete observer (Ad, Bd, Cd, Dd) at period T; columns of Bd, Dd: [q_m, w].
+
+    Cached (a study of 10 000 runs with one observer designs it once); the arrays are read-only.
 
     ``"tustin"`` (default): bilinear transform on both paths; it gives the w path a direct term D_w, and
     :func:`master_control` solves the loop it closes.  ``"zoh"``: the w path step-invariant (exact for
@@ -77,7 +81,7 @@ def dob_discrete(tau_c: float, m_n: float, b_n: float, T: float, method: str = "
         Dd = D.copy()
         Bd[:, 0] = step[:, 0] - ramp[:, 0] + Ad @ ramp[:, 0]        # first-order hold on q_m
         Dd[0, 0] = D[0, 0] + (C @ ramp[:, 0])[0]
-        return Ad, Bd, C.copy(), Dd
+        return _read_only(Ad.copy(), Bd, C.copy(), Dd)
     if method == "tustin":
         I = np.eye(n)
         left = I - 0.5 * T * A
@@ -86,8 +90,14 @@ def dob_discrete(tau_c: float, m_n: float, b_n: float, T: float, method: str = "
         # output at the sample: y_k = C x_k + D u_k  with the standard bilinear realisation
         Cd = C @ np.linalg.inv(left)
         Dd = D + 0.5 * C @ Bd
-        return Ad, Bd, Cd, Dd
+        return _read_only(Ad, Bd, Cd, Dd)
     raise ValueError(f"dob.method = {method!r}: must be one of zoh, tustin")
+
+
+def _read_only(*arrays):
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
 
 
 # --------------------------------------------------------------------------------------------------

@@ -7,13 +7,14 @@ plant (half-substeps, ``t_j = j h / 2``), so the compiled loop never calls ``sin
 
 from __future__ import annotations
 
-import functools
+import collections
 
 import numpy as np
 
-from .params import Config, MasterParams, SlaveParams
+from .params import Config
 
 __all__ = ["f_op_star", "m_ad", "m_ad_dot", "disturbance", "master_disturbance", "signal_table",
+           "signal_column", "column_key", "time_grid", "COLUMN_KEYS",
            "SIG_F_OP", "SIG_M_AD", "SIG_M_AD_DOT", "SIG_D", "SIG_TAU_DIST", "N_SIG"]
 
 SIG_F_OP, SIG_M_AD, SIG_M_AD_DOT, SIG_D, SIG_TAU_DIST = range(5)
@@ -62,29 +63,64 @@ def master_disturbance(t, ma) -> np.ndarray:
     return ma.dist_amp * np.sin(2.0 * np.pi * ma.dist_freq * t)
 
 
+# The Config keys each column reads, besides the time grid (sim.T, sim.substeps, the run length).
+# signal_table caches on them, and the batch engine shares columns between runs that agree on them.
+COLUMN_KEYS = {
+    SIG_F_OP: ("operator.f_op_variant", "operator.f_op_amp1", "operator.f_op_amp2",
+               "operator.f_op_amp", "operator.f_op_freq"),
+    SIG_M_AD: ("slave.m_ad_amp", "slave.m_ad_freq"),
+    SIG_M_AD_DOT: ("slave.m_ad_amp", "slave.m_ad_freq", "slave.mass_rate"),
+    SIG_D: ("slave.d_amp", "slave.d_freq"),
+    SIG_TAU_DIST: ("master.dist_amp", "master.dist_freq"),
+}
+_COLUMN_FIELDS = {c: tuple(tuple(k.split(".")) for k in keys) for c, keys in COLUMN_KEYS.items()}
+
+
+def column_key(col: int, cfg: Config) -> tuple:
+    """The values of the keys column ``col`` reads (two runs that agree share the column)."""
+    return tuple(getattr(getattr(cfg, s), f) for s, f in _COLUMN_FIELDS[col])
+
+
+def time_grid(T: float, substeps: int, n_samples: int) -> np.ndarray:
+    """The half-substep grid t_j = j h / 2, h = T / substeps, j = 0 .. 2 n_samples substeps."""
+    return np.arange(2 * n_samples * substeps + 1) * (T / (2.0 * substeps))
+
+
+def signal_column(col: int, cfg: Config, t: np.ndarray):
+    """Column ``col`` (SIG_*) of the signal table on the grid ``t``."""
+    if col == SIG_F_OP:
+        return f_op_star(t, cfg.operator)
+    if col == SIG_M_AD:
+        return m_ad(t, cfg.slave)
+    if col == SIG_M_AD_DOT:
+        return m_ad_dot(t, cfg.slave) if cfg.slave.mass_rate else 0.0
+    if col == SIG_D:
+        return disturbance(t, cfg.slave)
+    return master_disturbance(t, cfg.master)
+
+
+_TABLES: collections.OrderedDict = collections.OrderedDict()
+_TABLES_MAX = 16
+
+
 def signal_table(cfg: Config, n_samples: int) -> np.ndarray:
     """All time-only signals on the half-substep grid, shape ``(2 * n_samples * substeps + 1, N_SIG)``.
 
     Row j is time ``t_j = j h / 2`` with ``h = T / substeps``; column order SIG_*.  Runs that share
-    the signal parameters share one table (a small cache; the table is read-only), so a sweep over
-    gains or plant parameters computes the signals once.
+    the signal parameters (COLUMN_KEYS) share one table (a small cache; the table is read-only), so a
+    sweep over gains or plant parameters computes the signals once.
     """
-    op, sl, ma = cfg.operator, cfg.slave, cfg.master
-    return _table(op, sl.m_ad_amp, sl.m_ad_freq, sl.d_amp, sl.d_freq, sl.mass_rate,
-                  ma.dist_amp, ma.dist_freq, cfg.sim.T, cfg.sim.substeps, n_samples)
-
-
-@functools.lru_cache(maxsize=16)
-def _table(op, m_ad_amp, m_ad_freq, d_amp, d_freq, mass_rate, dist_amp, dist_freq, T, sub, n_samples):
-    sl = SlaveParams(m_ad_amp=m_ad_amp, m_ad_freq=m_ad_freq, d_amp=d_amp, d_freq=d_freq)
-    ma = MasterParams(dist_amp=dist_amp, dist_freq=dist_freq)
-    n_half = 2 * n_samples * sub + 1
-    t = np.arange(n_half) * (T / (2.0 * sub))
-    tab = np.empty((n_half, N_SIG))
-    tab[:, SIG_F_OP] = f_op_star(t, op)
-    tab[:, SIG_M_AD] = m_ad(t, sl)
-    tab[:, SIG_M_AD_DOT] = m_ad_dot(t, sl) if mass_rate else 0.0
-    tab[:, SIG_D] = disturbance(t, sl)
-    tab[:, SIG_TAU_DIST] = master_disturbance(t, ma)
+    key = (cfg.sim.T, cfg.sim.substeps, n_samples) + tuple(column_key(c, cfg) for c in range(N_SIG))
+    tab = _TABLES.get(key)
+    if tab is not None:
+        _TABLES.move_to_end(key)
+        return tab
+    t = time_grid(cfg.sim.T, cfg.sim.substeps, n_samples)
+    tab = np.empty((t.size, N_SIG))
+    for col in range(N_SIG):
+        tab[:, col] = signal_column(col, cfg, t)
     tab.flags.writeable = False
+    _TABLES[key] = tab
+    if len(_TABLES) > _TABLES_MAX:
+        _TABLES.popitem(last=False)
     return tab

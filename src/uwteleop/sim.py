@@ -27,7 +27,7 @@ from .models import master_body, rk4_period, slave_body
 from .params import Config
 
 __all__ = ["pack", "initial_controller_state", "sense_and_control", "step_period", "run_kernel",
-           "measurement_noise", "simulate_config"]
+           "measurement_noise", "simulate_config", "divergence"]
 
 
 def pack(cfg: Config) -> np.ndarray:
@@ -193,15 +193,23 @@ def simulate_config(cfg: Config, name: str = "custom"):
             stacklevel=2,
         )
     if code != 0:
-        signal = L.WATCHED[code - 1]
-        t_bad = (n_logged if code <= 4 else n_logged - 1) * cfg.sim.T
-        value = {1: x[0], 2: x[1], 3: x[2], 4: x[3]}.get(code, float("nan"))
-        if code == 5:
-            value = log[n_logged - 1, L.L_U_M]
-        elif code == 6:
-            value = log[n_logged - 1, L.L_TAU_S]
-        traj.diverged = dict(t=t_bad, signal=signal, value=float(value))
+        t_bad, signal, value = divergence(code, n_logged, x, log[n_logged - 1], cfg.sim.T)
+        traj.diverged = dict(t=t_bad, signal=signal, value=value)
         traj.metrics["diverged"] = True
         traj.metrics["divergence"] = traj.diverged
-        raise SimulationDiverged(t_bad, signal, float(value), traj)
+        raise SimulationDiverged(t_bad, signal, value, traj)
     return traj
+
+
+def divergence(code: int, n_logged: int, x_final: np.ndarray, last_row: np.ndarray, T: float):
+    """Where a run that stopped with kernel code ``code`` (1 + index into WATCHED) diverged.
+
+    Codes 1-4: the plant state reached after the last logged row (``x_final``), at t = n_logged T;
+    codes 5-8: the controller outputs of the last logged row, at t = (n_logged - 1) T.
+    Returns (t [s], signal name, offending value; NaN for the estimates).
+    """
+    signal = L.WATCHED[code - 1]
+    if code <= 4:
+        return n_logged * T, signal, float(x_final[code - 1])
+    value = {5: last_row[L.L_U_M], 6: last_row[L.L_TAU_S]}.get(code, float("nan"))
+    return (n_logged - 1) * T, signal, float(value)
