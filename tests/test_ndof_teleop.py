@@ -18,14 +18,15 @@ def _norm_rows(traj, prefix, n):
     return np.linalg.norm(np.column_stack([traj[f"{prefix}_{i}"] for i in range(n)]), axis=1)
 
 
-# Bounds (measured over 4 s, 1 kHz: rms 0.02 / 0.11 / 0.30 mm, max 0.07 / 0.15 / 2.1 mm for planar2 /
-# alpha3 / oberon3) with a margin of about 2.5-7x.  Why sub-millimetre, not zero: the unknown part rho of
-# eq. (8) here is the 1 Hz added-mass swing (+50 %), +50 % drag, +20 % seal friction (30 N m on the
-# Oberon joints), the current's drag, and the contact force while the environment estimates converge;
-# the sliding loop answers with a stiffness of about K_d Lambda (40 kN/m planar2, 240 kN/m oberon3,
-# 3.2 kN/m alpha3) plus the adaptation.  Oberon's larger max comes from the seal friction's sign flips
-# (2 x 180 N m) at velocity reversals, which no smooth estimate follows at once.
-BOUNDS = {"planar2": (2e-4, 5e-4), "alpha3": (5e-4, 1e-3), "oberon3": (1e-3, 5e-3)}
+# Bounds (measured over 4 s, 1 kHz: rms 0.02 / 0.14 / 0.13 mm, max 0.07 / 0.20 / 0.36 mm for planar2 /
+# alpha3 / oberon3) with a margin of about 3-7x.  Why a fraction of a millimetre, not zero: the unknown
+# part rho of eq. (8) here is the 1 Hz added-mass swing (+50 %), +50 % drag, +20 % seal friction (30 N m
+# on the Oberon joints), the current's drag, and the contact force while the environment estimates
+# converge; the sliding loop answers with a stiffness of about K_d Lambda (40 kN/m planar2, 240 kN/m
+# oberon3, 3.2 kN/m alpha3) plus the adaptation.  Oberon's seal friction flips sign (2 x 180 N m) at
+# velocity reversals, which no smooth estimate follows at once; alpha3's soft loop gives it the largest
+# error relative to its size.
+BOUNDS = {"planar2": (2e-4, 5e-4), "alpha3": (5e-4, 1e-3), "oberon3": (5e-4, 1.5e-3)}
 
 
 @pytest.fixture(scope="module", params=sorted(BOUNDS))

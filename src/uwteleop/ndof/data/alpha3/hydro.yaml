@@ -9,7 +9,7 @@ fluid_density: 1025.0
 task:
   frame: tool
   axes: [x, y, z]
-  q0: [0.0, -0.3, 1.2]
+  q0: [0.0, -0.6, 1.8]         # rad: elbow well bent, away from the straight-arm singularity
 links:
   link1:
     type: cylinder
