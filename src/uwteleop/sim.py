@@ -17,7 +17,7 @@ import time
 import warnings
 
 import numpy as np
-from ._jit import jit, jit_inline
+from ._jit import jit_inline, jit_loop
 
 from . import layout as L
 from . import signals as S
@@ -144,7 +144,7 @@ def step_period(k, x, c, held, p, sig, substeps, noise, row):
     return 0
 
 
-@jit
+@jit_loop
 def run_kernel(x, c, p, sig, n_samples, substeps, noise, log):
     """Run samples 0 .. n_samples - 1 (integrating after each), then sense and control sample n_samples.
 
@@ -152,7 +152,9 @@ def run_kernel(x, c, p, sig, n_samples, substeps, noise, log):
     code 0 = complete, else the WATCHED index + 1 of the signal that diverged: in the state reached
     after row n_logged - 1 (codes 1-4) or in the controller outputs of row n_logged - 1 (codes 5-8).
     """
-    held = np.zeros(2)
+    held = np.empty(2)
+    held[0] = 0.0
+    held[1] = 0.0
     for k in range(n_samples):
         code = step_period(k, x, c, held, p, sig, substeps, noise, log[k])
         if code != 0:
