@@ -79,3 +79,14 @@ def test_divergence_stops_with_time_and_signal_and_keeps_the_samples():
     assert traj.t.size > 1 and traj.t[-1] <= e.t
     assert np.isfinite(traj["x_s"]).all()
     assert traj.metrics["diverged"] is True
+
+
+def test_ndof_trajectories_rebuild_their_own_config(tmp_path):
+    """A saved n-DOF run reloads with its NdofConfig (not the 1-DOF Config), equal to the one it ran."""
+    from uwteleop.ndof.config import NdofConfig
+
+    traj = uwteleop.simulate("planar2-free", **{"sim.t_final": 0.05})
+    back = Trajectory.load(traj.save(tmp_path / "n.npz"))
+    assert isinstance(back.config, NdofConfig)
+    assert back.config.to_dict() == traj.config.to_dict()
+    assert back.config.sim.t_final == 0.05

@@ -106,7 +106,12 @@ class Trajectory:
         return ["t", *self.signals]
 
     @property
-    def config(self) -> Config:
+    def config(self):
+        """The configuration that made this run (a 1-DOF Config, or an NdofConfig for n-DOF runs)."""
+        if self.settings.get("family") == "ndof":
+            from .ndof.config import NdofConfig
+
+            return NdofConfig.from_dict(self.params)
         return Config.from_dict(self.params)
 
     @classmethod
