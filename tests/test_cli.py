@@ -127,3 +127,17 @@ def test_config_prints_resolved_toml_and_scenarios_lists(tmp_path):
     assert res.returncode == 0
     for n in ("free", "contact", "intermittent"):
         assert n in res.stdout
+
+
+def test_set_reaches_the_ndof_sections(tmp_path):
+    """--set is parsed once and checked by the configuration of the scenario's family: n-DOF sections
+    such as [arm] are accepted for n-DOF scenarios, and an unknown n-DOF key still fails clearly."""
+    out = tmp_path / "nd"
+    res = uwteleop("run", "planar2-free", "--set", "arm.slave=planar2", "--set", "sim.t_final=0.05",
+                   "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "slave = \"planar2\"" in (out / "config.toml").read_text()
+    res = uwteleop("run", "planar2-free", "--set", "arm.wings=2", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and "unknown key arm.wings" in res.stderr
+    res = uwteleop("run", "free", "--set", "arm.slave=planar2", "--out", str(tmp_path / "y"))
+    assert res.returncode == 2 and "unknown section 'arm'" in res.stderr

@@ -33,7 +33,10 @@ __all__ = [
     "ASMCParams",
     "SimParams",
     "Config",
+    "ConfigBase",
     "parse_assignment",
+    "read_toml",
+    "split_key",
 ]
 
 
@@ -306,9 +309,125 @@ _SECTIONS = {
 }
 
 
+def read_toml(path: str | Path, what: str = "config file") -> dict:
+    """Read a TOML file into a dict; ConfigError naming the file if it cannot be read or parsed."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read {what} {str(path)!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"cannot read {what} {str(path)!r}: not UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+
+
+def split_key(key: str, sections: dict | None = None) -> tuple[str, str]:
+    """``"asmc.K_d"`` (or ``"asmc__K_d"``) -> ``("asmc", "K_d")``, checked against ``sections`` (default:
+    the 1-DOF Config's), with a clear error otherwise."""
+    sections = _SECTIONS if sections is None else sections
+    section, name = _split_form(key)
+    if section not in sections:
+        raise ConfigError(
+            f"key {key!r}: unknown section {section!r}; allowed: " + ", ".join(sections)
+        )
+    names = {f.name for f in dataclasses.fields(sections[section])}
+    if name not in names:
+        raise ConfigError(
+            f"unknown key {section}.{name}; allowed keys in [{section}]: " + ", ".join(sorted(names))
+        )
+    return section, name
+
+
+def _split_form(key) -> tuple[str, str]:
+    if not isinstance(key, str):
+        raise ConfigError(f"a key must be 'section.key', got {key!r}")
+    sep = "." if "." in key else "__"
+    parts = key.split(sep)
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"key {key!r}: must be 'section.key', e.g. 'asmc.K_d'")
+    return parts[0], parts[1]
+
+
+class ConfigBase:
+    """A configuration made of frozen sections (class attribute ``SECTIONS``: name -> section class):
+    the dict, TOML and override machinery shared by the 1-DOF :class:`Config` and the n-DOF
+    ``uwteleop.ndof.NdofConfig``."""
+
+    SECTIONS: dict = {}
+
+    @classmethod
+    def split_key(cls, key: str) -> tuple[str, str]:
+        return split_key(key, cls.SECTIONS)
+
+    @classmethod
+    def _check_tables(cls, d) -> None:
+        if not isinstance(d, dict):
+            raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
+        for name, keys in d.items():
+            if name not in cls.SECTIONS:
+                raise ConfigError(
+                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in cls.SECTIONS)
+                )
+            if not isinstance(keys, dict):
+                raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        cls._check_tables(d)
+        return cls(**{n: c.from_dict(d.get(n, {})) for n, c in cls.SECTIONS.items()})
+
+    def to_dict(self) -> dict:
+        return {n: getattr(self, n).to_dict() for n in self.SECTIONS}
+
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, path: str | Path, base=None):
+        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
+        return (base or cls()).merged(read_toml(path, "config file"))
+
+    def merged(self, d: dict):
+        """A copy with the sections/keys of the nested dict ``d`` replaced."""
+        self._check_tables(d)
+        full = self.to_dict()
+        for name, keys in d.items():
+            full[name].update(keys)
+        return type(self).from_dict(full)
+
+    def with_overrides(self, overrides: dict[str, Any]):
+        """A copy with dotted keys replaced: ``{"asmc.K_d": 50.0, "sim.T": 5e-4}``."""
+        nested: dict[str, dict] = {}
+        for key, value in (overrides or {}).items():
+            section, name = self.split_key(key)
+            nested.setdefault(section, {})[name] = value
+        return self.merged(nested)
+
+    def get(self, key: str):
+        section, name = self.split_key(key)
+        return getattr(getattr(self, section), name)
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        """Every dotted key, in section order."""
+        return [f"{s}.{f.name}" for s, c in cls.SECTIONS.items() for f in dataclasses.fields(c)]
+
+    @classmethod
+    def describe(cls, key: str) -> dict:
+        """Unit, doc and allowed range of a dotted key."""
+        section, name = cls.split_key(key)
+        f = next(f for f in dataclasses.fields(cls.SECTIONS[section]) if f.name == name)
+        return dict(f.metadata) | {"default": f.default}
+
+
 @dataclass(frozen=True)
-class Config:
+class Config(ConfigBase):
     """The whole 1-DOF set-up: one frozen section per block of the loop."""
+
+    SECTIONS = _SECTIONS
 
     operator: OperatorParams = field(default_factory=OperatorParams)
     master: MasterParams = field(default_factory=MasterParams)
@@ -351,106 +470,6 @@ class Config:
         m_min = self.slave.m_s + (self.environment.m_e if self.environment.enabled else 0.0)
         return 2.0 * m_min / self.sim.T
 
-    # -- dict / TOML ------------------------------------------------------------------------------
-    @classmethod
-    def from_dict(cls, d: dict) -> Config:
-        if not isinstance(d, dict):
-            raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
-        for name in d:
-            if name not in _SECTIONS:
-                raise ConfigError(
-                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
-                )
-            if not isinstance(d[name], dict):
-                raise ConfigError(f"[{name}] must be a table of keys, got {d[name]!r}")
-        return cls(**{n: _SECTIONS[n].from_dict(d.get(n, {})) for n in _SECTIONS})
-
-    def to_dict(self) -> dict:
-        return {n: getattr(self, n).to_dict() for n in _SECTIONS}
-
-    def to_toml(self) -> str:
-        return tomli_w.dumps(self.to_dict())
-
-    @classmethod
-    def from_toml(cls, path: str | Path, base: Config | None = None) -> Config:
-        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
-        except UnicodeDecodeError:
-            raise ConfigError(f"cannot read config file {str(path)!r}: not UTF-8 text") from None
-        try:
-            d = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-        return (base or cls()).merged(d)
-
-    def merged(self, d: dict) -> Config:
-        """A copy with the sections/keys of the nested dict ``d`` replaced."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"a configuration must be a table of sections, got {d!r}")
-        full = self.to_dict()
-        for name, keys in d.items():
-            if name not in _SECTIONS:
-                raise ConfigError(
-                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
-                )
-            if not isinstance(keys, dict):
-                raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
-            full[name].update(keys)
-        return Config.from_dict(full)
-
-    def with_overrides(self, overrides: dict[str, Any]) -> Config:
-        """A copy with dotted keys replaced: ``{"asmc.K_d": 50.0, "sim.T": 5e-4}``."""
-        nested: dict[str, dict] = {}
-        for key, value in overrides.items():
-            section, name = split_key(key)
-            nested.setdefault(section, {})[name] = value
-        return self.merged(nested)
-
-    def get(self, key: str):
-        section, name = split_key(key)
-        sec = getattr(self, section)
-        if name not in {f.name for f in dataclasses.fields(sec)}:
-            raise ConfigError(f"unknown key {key}")
-        return getattr(sec, name)
-
-    @staticmethod
-    def keys() -> list[str]:
-        """Every dotted key, in section order."""
-        return [f"{s}.{f.name}" for s, c in _SECTIONS.items() for f in dataclasses.fields(c)]
-
-    @staticmethod
-    def describe(key: str) -> dict:
-        """Unit, doc and allowed range of a dotted key."""
-        section, name = split_key(key)
-        for f in dataclasses.fields(_SECTIONS[section]):
-            if f.name == name:
-                return dict(f.metadata) | {"default": f.default}
-        raise ConfigError(f"unknown key {key}")
-
-
-def split_key(key: str) -> tuple[str, str]:
-    """``"asmc.K_d"`` (or ``"asmc__K_d"``) -> ``("asmc", "K_d")``, with a clear error otherwise."""
-    if not isinstance(key, str):
-        raise ConfigError(f"a key must be 'section.key', got {key!r}")
-    sep = "." if "." in key else "__"
-    parts = key.split(sep)
-    if len(parts) != 2 or not all(parts):
-        raise ConfigError(f"key {key!r}: must be 'section.key', e.g. 'asmc.K_d'")
-    if parts[0] not in _SECTIONS:
-        raise ConfigError(
-            f"key {key!r}: unknown section {parts[0]!r}; allowed: " + ", ".join(_SECTIONS)
-        )
-    names = {f.name for f in dataclasses.fields(_SECTIONS[parts[0]])}
-    if parts[1] not in names:
-        raise ConfigError(
-            f"unknown key {parts[0]}.{parts[1]}; allowed keys in [{parts[0]}]: " + ", ".join(sorted(names))
-        )
-    return parts[0], parts[1]
-
 
 def parse_assignment(text: str) -> tuple[str, Any]:
     """``"asmc.K_d=50"`` -> ``("asmc.K_d", 50)``.  The value is read as a TOML value (numbers, true/false,
@@ -459,7 +478,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise ConfigError(f"--set {text!r}: must be section.key=value, e.g. asmc.K_d=50")
     key, raw = text.split("=", 1)
     key, raw = key.strip(), raw.strip()
-    split_key(key)
+    _split_form(key)                  # its section and key are checked by the configuration it sets
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:

@@ -40,12 +40,12 @@ import json
 import math
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from .errors import ConfigError
+from .params import read_toml
 from .trajectory import atomic_write_bytes, atomic_write_text
 
 __all__ = ["add_subcommands", "read_study_file", "histograms_figure", "metric_vs_parameter_figure",
@@ -84,16 +84,7 @@ def read_study_file(path, kind: str) -> dict:
     ``overrides`` and the optional study settings.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"cannot read study file {str(path)!r}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"cannot read study file {str(path)!r}: not UTF-8 text") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    d = read_toml(path, "study file")
     allowed_tables = {"study", "config", "grid" if kind == "sweep" else "distributions"}
     for k in d:
         if k not in allowed_tables:

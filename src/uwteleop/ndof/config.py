@@ -14,15 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
-import tomli_w
 
 from ..errors import ConfigError
-from ..params import P, _Section
+from ..params import ConfigBase, P, _Section
+from ..params import split_key as _split_key
 
 __all__ = [
     "NdofConfig",
@@ -232,25 +229,14 @@ PER_AXIS = ("operator.f_op_amp1", "operator.f_op_amp2", "environment.normal")
 
 def split_key(key: str) -> tuple[str, str]:
     """``"asmc.K_d"`` or ``"asmc__K_d"`` -> ``("asmc", "K_d")``; unknown section/key -> ConfigError."""
-    if not isinstance(key, str):
-        raise ConfigError(f"a key must be 'section.key', got {key!r}")
-    sep = "." if "." in key else "__"
-    parts = key.split(sep)
-    if len(parts) != 2 or not all(parts):
-        raise ConfigError(f"key {key!r}: must be 'section.key', e.g. 'asmc.K_d'")
-    if parts[0] not in _SECTIONS:
-        raise ConfigError(f"key {key!r}: unknown section {parts[0]!r}; allowed: " + ", ".join(_SECTIONS))
-    names = {f.name for f in dataclasses.fields(_SECTIONS[parts[0]])}
-    if parts[1] not in names:
-        raise ConfigError(
-            f"unknown key {parts[0]}.{parts[1]}; allowed keys in [{parts[0]}]: " + ", ".join(sorted(names))
-        )
-    return parts[0], parts[1]
+    return _split_key(key, _SECTIONS)
 
 
 @dataclass(frozen=True)
-class NdofConfig:
-    """The whole n-DOF set-up (see the module docstring)."""
+class NdofConfig(ConfigBase):
+    """The whole n-DOF set-up (see the module docstring); dict/TOML/overrides from ConfigBase."""
+
+    SECTIONS = _SECTIONS
 
     arm: ArmParams = field(default_factory=ArmParams)
     operator: OperatorParams = field(default_factory=OperatorParams)
@@ -293,77 +279,3 @@ class NdofConfig:
                     f"the {n_slave}-DOF arm"
                 )
 
-    # -- dict / TOML (as uwteleop.params.Config) ---------------------------------------------------
-    @classmethod
-    def from_dict(cls, d: dict) -> NdofConfig:
-        if not isinstance(d, dict):
-            raise ConfigError(f"a configuration must be a table of sections, got {type(d).__name__}")
-        for name in d:
-            if name not in _SECTIONS:
-                raise ConfigError(
-                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
-                )
-            if not isinstance(d[name], dict):
-                raise ConfigError(f"[{name}] must be a table of keys, got {d[name]!r}")
-        return cls(**{n: _SECTIONS[n].from_dict(d.get(n, {})) for n in _SECTIONS})
-
-    def to_dict(self) -> dict:
-        return {n: getattr(self, n).to_dict() for n in _SECTIONS}
-
-    def to_toml(self) -> str:
-        return tomli_w.dumps(self.to_dict())
-
-    @classmethod
-    def from_toml(cls, path: str | Path, base: NdofConfig | None = None) -> NdofConfig:
-        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"cannot read config file {str(path)!r}: {exc.strerror or exc}") from None
-        except UnicodeDecodeError:
-            raise ConfigError(f"cannot read config file {str(path)!r}: not UTF-8 text") from None
-        try:
-            d = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-        return (base or cls()).merged(d)
-
-    def merged(self, d: dict) -> NdofConfig:
-        """A copy with the sections/keys of the nested dict ``d`` replaced."""
-        if not isinstance(d, dict):
-            raise ConfigError(f"a configuration must be a table of sections, got {d!r}")
-        full = self.to_dict()
-        for name, keys in d.items():
-            if name not in _SECTIONS:
-                raise ConfigError(
-                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in _SECTIONS)
-                )
-            if not isinstance(keys, dict):
-                raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
-            full[name].update(keys)
-        return NdofConfig.from_dict(full)
-
-    def with_overrides(self, overrides: dict[str, Any]) -> NdofConfig:
-        """A copy with dotted (or double-underscore) keys replaced: ``{"asmc.K_d": 50.0}``."""
-        nested: dict[str, dict] = {}
-        for key, value in (overrides or {}).items():
-            section, name = split_key(key)
-            nested.setdefault(section, {})[name] = value
-        return self.merged(nested)
-
-    def get(self, key: str):
-        section, name = split_key(key)
-        return getattr(getattr(self, section), name)
-
-    @staticmethod
-    def keys() -> list[str]:
-        return [f"{s}.{f.name}" for s, c in _SECTIONS.items() for f in dataclasses.fields(c)]
-
-    @staticmethod
-    def describe(key: str) -> dict:
-        section, name = split_key(key)
-        for f in dataclasses.fields(_SECTIONS[section]):
-            if f.name == name:
-                return dict(f.metadata) | {"default": f.default}
-        raise ConfigError(f"unknown key {key}")
