@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -34,6 +33,7 @@ import uwteleop  # noqa: E402
 from uwteleop.batch import run_batch  # noqa: E402
 from uwteleop.scenarios import get_scenario  # noqa: E402
 from uwteleop.study import montecarlo  # noqa: E402
+from machine import describe  # noqa: E402
 
 SCENARIO = "contact"
 T_FINAL = 10.0
@@ -45,20 +45,7 @@ DIST = {"asmc.K_d": ("uniform", 60.0, 140.0), "environment.k_e": ("loguniform", 
 def machine() -> str:
     import numba
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import dask
-    import xarray
-
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
-            f"numba {numba.__version__} ({numba.get_num_threads()} threads), dask {dask.__version__}, "
-            f"xarray {xarray.__version__}")
+    return describe("numpy", "numba", "dask", "xarray") + f" ({numba.get_num_threads()} numba threads)"
 
 
 def load() -> str:

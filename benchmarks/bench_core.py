@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -31,6 +30,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import peers  # noqa: E402
+from machine import describe  # noqa: E402
 
 import uwteleop  # noqa: E402
 from uwteleop.scenarios import get_scenario  # noqa: E402
@@ -39,20 +39,7 @@ SCENARIOS = ("free", "contact", "intermittent")
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import control
-    import numba
-    import scipy
-
-    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, "
-            f"numba {numba.__version__}, scipy {scipy.__version__}, python-control {control.__version__}")
+    return describe("numpy", "numba", "scipy", "control")
 
 
 def timed(fn, repeats: int) -> list[float]:

@@ -16,6 +16,10 @@ import platform
 import statistics
 import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name  # noqa: E402
 
 
 def machine() -> dict:
@@ -23,17 +27,8 @@ def machine() -> dict:
     import numpy
     import pinocchio
 
-    cpu = platform.processor() or "?"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
     return dict(
-        cpu=cpu,
+        cpu=cpu_name(),
         cores=os.cpu_count(),
         python=platform.python_version(),
         numpy=numpy.__version__,
@@ -49,7 +44,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--t-final", type=float, default=10.0)
     ap.add_argument("--scenarios", default="oberon3-current,alpha3-current,planar2-current")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 1 repeat of 1 s")
     args = ap.parse_args(argv)
+    if args.quick:
+        args.repeats, args.t_final = 1, 1.0
 
     from uwteleop import ndof
 

@@ -351,6 +351,22 @@ def _split_form(key) -> tuple[str, str]:
     return parts[0], parts[1]
 
 
+def check_timing(sim, dob, max_samples: float) -> None:
+    """Rules that tie the run and the observer to the control period T (MODEL.md)."""
+    T = sim.T
+    if sim.t_final < T:
+        raise ConfigError(f"sim.t_final = {sim.t_final!r}: must be >= sim.T = {T!r}")
+    if sim.t_final / T > max_samples:
+        raise ConfigError(
+            f"sim.t_final / sim.T = {sim.t_final / T:.3g}: must be <= {max_samples:.0e} samples"
+        )
+    if dob.enabled and dob.tau_c < 2.0 * T:
+        raise ConfigError(
+            f"dob.tau_c = {dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
+            "(a Q filter as fast as the sampling is no observer, MODEL.md)"
+        )
+
+
 class ConfigBase:
     """A configuration made of frozen sections (class attribute ``SECTIONS``: name -> section class):
     the dict, TOML and override machinery shared by the 1-DOF :class:`Config` and the n-DOF
@@ -442,16 +458,7 @@ class Config(ConfigBase):
 
     # -- cross-field rules (MODEL.md) -------------------------------------------------------------
     def _check_across_sections(self) -> None:
-        T = self.sim.T
-        if self.sim.t_final < T:
-            raise ConfigError(f"sim.t_final = {self.sim.t_final!r}: must be >= sim.T = {T!r}")
-        if self.dob.enabled and self.dob.tau_c < 2.0 * T:
-            raise ConfigError(
-                f"dob.tau_c = {self.dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
-                "(a Q filter as fast as the sampling is no observer, MODEL.md)"
-            )
-        if self.sim.t_final / T > 5.0e7:
-            raise ConfigError(f"sim.t_final / sim.T = {self.sim.t_final / T:.3g}: must be <= 5e7 samples")
+        check_timing(self.sim, self.dob, max_samples=5.0e7)
         limit = self.boundary_layer_gain_limit()
         gain = self.asmc.K_d + max(self.asmc.eta_hat0[0], 1e-300) / self.asmc.eps
         if gain > limit:

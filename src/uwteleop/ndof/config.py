@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 
 from ..errors import ConfigError
-from ..params import ConfigBase, P, _Section
+from ..params import ConfigBase, P, _Section, check_timing
 from ..params import split_key as _split_key
 
 __all__ = [
@@ -248,16 +248,7 @@ class NdofConfig(ConfigBase):
     sim: SimParams = field(default_factory=SimParams)
 
     def __post_init__(self):
-        T = self.sim.T
-        if self.sim.t_final < T:
-            raise ConfigError(f"sim.t_final = {self.sim.t_final!r}: must be >= sim.T = {T!r}")
-        if self.sim.t_final / T > 1.0e7:
-            raise ConfigError(f"sim.t_final / sim.T = {self.sim.t_final / T:.3g}: must be <= 1e7 samples")
-        if self.dob.enabled and self.dob.tau_c < 2.0 * T:
-            raise ConfigError(
-                f"dob.tau_c = {self.dob.tau_c!r}: must be >= 2 sim.T = {2.0 * T!r} "
-                "(a Q filter as fast as the sampling is no observer, MODEL.md)"
-            )
+        check_timing(self.sim, self.dob, max_samples=1.0e7)
         nrm = math.sqrt(sum(c * c for c in self.environment.normal))
         if self.environment.enabled and not nrm > 0.0:
             raise ConfigError(
