@@ -17,10 +17,10 @@ import time
 import warnings
 
 import numpy as np
-from ._jit import jit_inline, jit_loop
 
 from . import layout as L
 from . import signals as S
+from ._jit import jit_inline, jit_loop
 from .control import control_sample, dob_discrete
 from .errors import SimulationDiverged
 from .models import master_body, rk4_period, slave_body
