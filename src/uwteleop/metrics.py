@@ -179,15 +179,29 @@ def contact_intervals(t: np.ndarray, f_s: np.ndarray) -> list[list[float]]:
     return [[float(t[a]), float(t[b])] for a, b in zip(starts, ends, strict=True)]
 
 
-def compute_metrics(traj, cfg: Config) -> dict:
-    """Metrics of a Trajectory (see the module docstring); plain floats, JSON-ready."""
+@njit(cache=True)
+def _accumulate_log(acc, log, t_transient):
+    for i in range(log.shape[0]):
+        accumulate_row(acc, log[i], t_transient)
+
+
+def compute_metrics(traj, cfg: Config, log: np.ndarray | None = None) -> dict:
+    """Metrics of a Trajectory (see the module docstring); plain floats, JSON-ready.
+
+    ``log``: the engine's own (n, N_LOG) log of this run, when at hand; it is read row by row as the
+    batch engine reads it, with no copy of the signals (the same numbers, bit for bit).
+    """
     acc = new_accumulator(1)
-    f64 = np.ascontiguousarray
-    _accumulate_series(acc[0], f64(traj.t, dtype=float),
-                       *(f64(traj[n], dtype=float) for n in ("x_m", "x_s", "f_h", "f_s", "tau_s", "u_m",
-                                                             "alpha_hat_0", "alpha_hat_1", "alpha_hat_2",
-                                                             "eta_hat_0", "eta_hat_1", "eta_hat_2")),
-                       float(cfg.sim.t_transient))
+    if log is not None:
+        _accumulate_log(acc[0], log, float(cfg.sim.t_transient))
+    else:
+        f64 = np.ascontiguousarray
+        _accumulate_series(acc[0], f64(traj.t, dtype=float),
+                           *(f64(traj[n], dtype=float)
+                             for n in ("x_m", "x_s", "f_h", "f_s", "tau_s", "u_m", "alpha_hat_0",
+                                       "alpha_hat_1", "alpha_hat_2", "eta_hat_0", "eta_hat_1",
+                                       "eta_hat_2")),
+                           float(cfg.sim.t_transient))
     m = {k: float(v[0]) for k, v in finalize(acc, cfg.asmc.K_d, cfg.asmc.eps).items()}
     contacts = contact_intervals(traj.t, traj["f_s"])
     assert len(contacts) == int(m["n_contacts"])

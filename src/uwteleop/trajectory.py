@@ -119,13 +119,14 @@ class Trajectory:
         from . import __version__
         from .metrics import compute_metrics
 
-        t = log[:, L.L_T].copy()
-        signals = {n: log[:, i].copy() for i, n in enumerate(L.LOG_NAMES) if n != "t"}
+        # the columns are views of the engine's log, which this Trajectory now owns: no copies
+        t = log[:, L.L_T]
+        signals = {n: log[:, i] for i, n in enumerate(L.LOG_NAMES) if n != "t"}
         settings = dict(scenario=name, integrator="rk4", T=cfg.sim.T, substeps=cfg.sim.substeps,
                         dob_discretisation=cfg.dob.method, version=__version__,
                         kernel_wall_time_s=wall_time)
         traj = cls(t=t, signals=signals, params=cfg.to_dict(), settings=settings)
-        traj.metrics = compute_metrics(traj, cfg)
+        traj.metrics = compute_metrics(traj, cfg, log=log)
         return traj
 
     # -- persistence ------------------------------------------------------------------------------
