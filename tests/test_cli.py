@@ -141,3 +141,12 @@ def test_set_reaches_the_ndof_sections(tmp_path):
     assert res.returncode == 2 and "unknown key arm.wings" in res.stderr
     res = uwteleop("run", "free", "--set", "arm.slave=planar2", "--out", str(tmp_path / "y"))
     assert res.returncode == 2 and "unknown section 'arm'" in res.stderr
+
+
+def test_unwritable_output_is_one_line_not_a_traceback(tmp_path):
+    """An output folder that cannot be created (a file stands in its path) is a clear error."""
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = uwteleop("run", "free", "--set", "sim.t_final=0.05", "--out", str(blocker / "sub"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.startswith("error: ") and "sub" in res.stderr

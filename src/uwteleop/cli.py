@@ -200,6 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     except UwteleopError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:                      # a file that cannot be written: disk full, permissions
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
