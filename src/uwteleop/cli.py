@@ -28,8 +28,6 @@ PLUGINS = {
     "montecarlo": ("uwteleop.study", "add_subcommands", "Monte Carlo study from a study TOML file"),
 }
 
-PAPER_SCENARIOS = ("free", "contact", "intermittent")
-
 
 def _one_line_warnings(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
@@ -94,7 +92,7 @@ def cmd_reproduce(args) -> int:
     """The paper's Figs. 4-6: three scenarios, their files, a side-by-side figure, a metrics table."""
     from .plots import png_bytes, reproduce_figure
     from .report import metrics_table_csv, metrics_table_markdown
-    from .scenarios import ONE_DOF
+    from .scenarios import ONE_DOF, PAPER_SCENARIOS
     from .trajectory import atomic_write_bytes, atomic_write_text
 
     out = prepare_out_dir(Path(args.out), args.force)
