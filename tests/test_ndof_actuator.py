@@ -205,8 +205,10 @@ def test_torque_sources_are_the_limit_of_fast_actuators():
 def _error_growth(f_a, K_d, lam, **more):
     """The slide (:func:`_slide`, actuators of f_a [Hz]) under the ASMC without adaptation or switching
     (Gamma = Omega = eta = 0, the nominal model exact; gains K_d, Lambda), driven by the operator for
-    10 s: max |e| over the last 2 s / over the first 2 s (> 1: the error grows)."""
+    10 s: max |e| over the last 2 s / over the first 2 s (> 1: the error grows).  The linear loop: no
+    reference-rate governor (its rate limit would bound the growth into a limit cycle)."""
     S = _slide(f_a, 1, **{
+        "asmc.v_limit_scale": 0.0,
         "operator.f_op_variant": "literal", "operator.f_op_amp1": (2.0,), "operator.f_op_amp2": (1.0,),
         "slave.drag_scale": 0.0, "asmc.Lambda": lam, "asmc.K_d": K_d, "asmc.Gamma": (0.0,) * 5,
         "asmc.Gamma_e": (0.0,) * 4, "asmc.Omega": (0.0, 0.0, 0.0), "asmc.eta_hat0": (0.0, 0.0, 0.0),

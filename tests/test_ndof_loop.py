@@ -56,8 +56,10 @@ def test_log_columns_are_the_layout():
 
 
 def test_divergence_is_reported_alike_by_both_loops():
-    # the force-reflection loop 250x beyond its stability rule k_force k_pos k_e < k_op (docs/ndof.md)
-    over = {**EXACT_SENSORS, "master.k_force": 50.0, "sim.t_final": 1.0, "sim.state_limit": 1e3}
+    # the force-reflection loop 250x beyond its stability rule k_force k_pos k_e < k_op (docs/ndof.md);
+    # the reference-rate governor off (it holds the joints at their ratings, so the loop grows slower)
+    over = {**EXACT_SENSORS, "master.k_force": 50.0, "sim.t_final": 1.0, "sim.state_limit": 1e3,
+            "asmc.v_limit_scale": 0.0}
     cfg = FAMILY.resolve("alpha3-contact", overrides=over)
     errs = []
     for loop in ("compiled", "python"):

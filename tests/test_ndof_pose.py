@@ -231,8 +231,11 @@ def test_six_d_task_error_converges(name):
 def test_null_space_motion_centres_the_joints_without_disturbing_the_task():
     """oberon7: with the joint centering on, the joints move toward the centre of their ranges along
     the self-motion (|q - q_mid| falls) and the task errors stay under the same bounds; without it the
-    self-motion drifts (|q - q_mid| grows) and the orientation converges less well."""
-    on, off = _run("oberon7-free"), _run("oberon7-free", **{"pose.k_null": 0.0})
+    self-motion drifts (|q - q_mid| grows) and the orientation converges less well.  On the wider motion
+    these bounds were set with (k_pos = 5, the scenario's before issue 19 kept its joints in their
+    ratings with 1.25)."""
+    wide = {"master.k_pos": 5.0}
+    on, off = _run("oberon7-free", **wide), _run("oberon7-free", **{"pose.k_null": 0.0, **wide})
     late = on.t >= 1.5
     b_pos, b_ori = BOUNDS["oberon7-free"]
     assert on["e_pos"][late].max() < b_pos and on["e_ori"][late].max() < b_ori

@@ -210,11 +210,15 @@ def test_the_default_sigma_modification_stops_the_60s_drift_of_the_realistic_arm
     F/T sensor, LuGre): with the paper's law the rigid-body estimates wander under the noise (measured:
     a link's pseudo-inertia 15x its nominal norm away, and 37x after 120 s) and the tracking degrades
     (0.77 mm rms, 1.7 mm over the last 10 s); with the default sigma-modification (sigma = 3 1/s) the
-    largest is 0.26 and the tracking 0.155 mm rms.  The idealised set keeps the paper's law."""
+    largest is 0.26 and the tracking 0.155 mm rms.  The idealised set keeps the paper's law.  Run on the
+    motion these numbers were measured with: the workspace scaling k_pos = 5 of the scenario before issue 19
+    (now 1, inside the elbow's rating; the governor off, as then: the wider motion excites the drift)."""
     cfg = {}
     runs = {}
+    wide = {"master.k_pos": 5.0, "master.k_force": 0.02, "asmc.v_limit_scale": 0.0}
     for robust in ("none", "sigma"):
-        cfg[robust] = FAMILY.resolve("oberon3-free", overrides={"asmc.robust": robust, "sim.t_final": 60.0})
+        cfg[robust] = FAMILY.resolve("oberon3-free", overrides={"asmc.robust": robust, "sim.t_final": 60.0,
+                                                                 **wide})
         runs[robust] = simulate_config(cfg[robust], "oberon3-free")
     default = FAMILY.resolve("oberon3-free").asmc
     assert (default.robust, default.sigma) == ("sigma", cfg["sigma"].asmc.sigma) == ("sigma", 3.0)

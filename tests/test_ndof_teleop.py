@@ -145,9 +145,11 @@ def test_beyond_the_sampled_loop_limit_the_actuators_chatter_at_their_limits():
 
 
 def test_divergence_raises_with_the_samples_so_far():
-    # the force-reflection loop 250x beyond k_force k_pos k_e < k_op (docs/ndof.md): no limit saves it
+    # the force-reflection loop 250x beyond k_force k_pos k_e < k_op (docs/ndof.md): no effort limit saves
+    # it (the reference-rate governor off: it holds the joints at their ratings, the loop grows slower)
     with pytest.raises(SimulationDiverged) as exc:
-        simulate("alpha3-contact", **{"master.k_force": 50.0, "sim.t_final": 1.0, "sim.state_limit": 1e3})
+        simulate("alpha3-contact", **{"master.k_force": 50.0, "sim.t_final": 1.0, "sim.state_limit": 1e3,
+                                      "asmc.v_limit_scale": 0.0})
     err = exc.value
     assert 0.0 < err.t < 1.0 and err.trajectory is not None
     assert err.trajectory.t.size >= 1 and err.trajectory.metrics["diverged"] is True

@@ -141,8 +141,9 @@ def test_seeds_and_results_independent_of_chunk_size(mc_ds):
 
 
 def test_diverging_member_is_reported_and_the_others_complete():
-    # the middle member's force-reflection loop is 250x beyond k_force k_pos k_e < k_op (docs/ndof.md)
-    over = {**SHORT, "sim.state_limit": 1e3}
+    # the middle member's force-reflection loop is 250x beyond k_force k_pos k_e < k_op (docs/ndof.md);
+    # the reference-rate governor off (with it the loop grows slower than these 0.5 s)
+    over = {**SHORT, "sim.state_limit": 1e3, "asmc.v_limit_scale": 0.0}
     ds = sweep("alpha3-contact", {"master.k_force": [0.02, 50.0, 0.01]}, overrides=over, chunk_size=3)
     assert ds["diverged"].values.tolist() == [False, True, False]
     assert ds["stability"].values[1] == 2

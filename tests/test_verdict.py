@@ -280,11 +280,12 @@ def test_ndof_gain_beyond_the_discrete_limit_grows_and_overspeeds():
 
 
 def test_ndof_commanded_overspeed_is_reported_but_is_not_an_instability():
-    """oberon3's scenarios drive joint 2 (URDF 0.15 rad/s) at ~3.7x its rating with a smooth motion:
-    the evidence names the joint, the verdict stays "stable" (no oscillation beyond the limit).  (The
+    """oberon3 at the workspace scaling its scenarios had before issue 19 (k_pos = 5), the reference-rate
+    governor off: joint 2 (URDF 0.15 rad/s) driven at ~3.7x its rating with a smooth motion: the
+    evidence names the joint, the verdict stays "stable" (no oscillation beyond the limit).  (The
     issue's alpha5-handle-contact wrist oscillation is not pinned here: its cause is being fixed in the
     slave block; the gain test above provokes the same physics.)"""
-    m = _ndof("oberon3-free", []).metrics
+    m = _ndof("oberon3-free", ["master.k_pos=5", "master.k_force=0.02", "asmc.v_limit_scale=0"]).metrics
     assert m["verdict"] == "stable", m["verdict_reason"]
     assert m["velocity_limit_joint"] == 2 and m["velocity_limit_ratio"] > 2.0
     assert m["oscillation_limit_ratio"] < 1.0

@@ -33,7 +33,7 @@ from ._numeric import clip
 from .environment import contact
 
 __all__ = ["SlaveParams", "ASMCParams", "m_ad", "project", "leak", "safe_law_field", "reference_shape",
-           "shape_at", "restart_reference", "asmc_restart",
+           "shape_at", "rate_scale", "restart_reference", "asmc_restart",
            "eta_bounds", "m_ad_dot", "disturbance", "m_ad_shape", "m_ad_dot_shape",
            "m_ad_dot_gain", "disturbance_shape", "scaled", "slave_body",
            "sliding_variable", "slave_control", "limit_slave", "pack_slave_arm", "pack_asmc", "asmc_state0",
@@ -426,6 +426,20 @@ def adapt_switching_gain(eta, omega, regressor, phi_norm, eps, T, sigma, eta0, e
     elif phi_norm > eps:
         eta = eta + T * omega * regressor * phi_norm
     return project(eta, 0.0, eta_max)
+
+
+@jit_inline
+def rate_scale(qd_r, v_max):
+    """The reference-rate governor's factor kappa in (0, 1] (ours, MODEL.md "Limits a real arm
+    enforces"): the largest kappa <= 1 with |kappa qd_r_i| <= v_max_i for every joint i, so that the
+    reference rates kappa qd_r keep their direction and no joint is asked beyond its rated velocity
+    (v_max_i = inf: unlimited).  1.0 exactly when nothing binds."""
+    kappa = 1.0
+    for i in range(qd_r.shape[0]):
+        a = abs(qd_r[i])
+        if a * kappa > v_max[i]:
+            kappa = v_max[i] / a
+    return kappa
 
 
 @jit_inline

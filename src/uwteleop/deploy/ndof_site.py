@@ -79,7 +79,8 @@ class _NdofSite:
         self.n = self.S.n
         self.lifecycle = "unconfigured"
         self.n_sent = self.n_received = self.n_dropped = self.n_rejected = 0
-        self.n_saturated = 0
+        self.n_saturated = self.n_rate_limited = 0
+        self.rate_limited = False          # the slave's reference rates held to its joints' limits
         self.rejected_by_reason = {r: 0 for r in W.REJECT_REASONS[1:]}
         self._n_ramp = Z.ramp_samples(self.limits.safe_ramp, cfg.sim.T)
         self.configure()
@@ -273,7 +274,7 @@ class _NdofSite:
     @property
     def stats(self) -> dict:
         return dict(sent=self.n_sent, received=self.n_received, dropped=self.n_dropped,
-                    rejected=self.n_rejected, saturated=self.n_saturated)
+                    rejected=self.n_rejected, saturated=self.n_saturated, rate_limited=self.n_rate_limited)
 
 
 class NdofMasterController(_NdofSite):
@@ -508,7 +509,7 @@ class NdofSlaveController(_NdofSite):
         if self._fault is not None or not self._check_link_and_stuck(t, q_s, self.limits.tau_max):
             tau = self._ramp_to_safe(self._safe(q_s, v_s), self._tau_lim)
             self._last_cmd = tau
-            self.saturated = False
+            self.saturated = self.rate_limited = False
             return tau
         S, cfg, n = self.S, self.cfg, self.n
         k_pos = cfg.master.k_pos
@@ -523,10 +524,11 @@ class NdofSlaveController(_NdofSite):
         self.x_d = x_d                    # the command; the ASMC shapes a jump of it (step.shape_axes)
         st, a = self.st, S.asmc
         if a.reg.chain is not None:   # compiled: one call, the state in place (the simulator's sample)
-            tau, _, e, smin, sat = asmc_step_limited(
+            tau, _, e, smin, sat, gov = asmc_step_limited(
                 a.reg.chain, a.pack, q_s, v_s, x_d, xd_d, xdd_d, f_s, *self._st_arrays, a._Y,
                 a._Ya, self._tau_lim)
             a.note_sigma(t, smin)
+            a.rate_limited = bool(gov)
         else:                          # the Pinocchio reference: the same laws through ASMC.step
             th0, eta0, tauf0 = st["theta_hat"], st["eta_hat"], st["tau_f"]
             tau_s, _, e, st = a.step(t, q_s, v_s, x_d, xd_d, xdd_d, f_s, st)
@@ -537,6 +539,9 @@ class NdofSlaveController(_NdofSite):
         self.saturated = bool(sat)
         if self.saturated:
             self.n_saturated += 1
+        self.rate_limited = a.rate_limited    # the reference rates held to the joints' limits
+        if self.rate_limited:
+            self.n_rate_limited += 1
         self._last_cmd = tau
         return tau
 

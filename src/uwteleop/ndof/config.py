@@ -334,6 +334,11 @@ class ASMCParams(_NSection):
     ref_jump: float = safe_law_field("ref_jump")
     ref_omega: float = safe_law_field("ref_omega")
     ref_a_max: float = safe_law_field("ref_a_max")
+    v_limit_scale: float = P(
+        1.0, "", "the reference-rate governor (ours; step.limit_rates): the reference joint rates of eq. (3) "
+        "are scaled, direction kept, so that none exceeds this fraction of its joint's URDF velocity limit "
+        "(the arm file's <limit velocity>); the adaptation holds while it binds; 0: off (the paper's law)",
+        ge=0.0)
     friction_nominal_scale: float = P(
         1.0, "", "nominal seal friction (b, F_c) / the arm file's, i.e. the datasheet value (ours)", ge=0.0
     )
@@ -356,6 +361,10 @@ class SensorParams(_NSection):
                              ge=0.0)
     encoder_master: float = P(ENCODER_16BIT, "rad", "master joint encoder resolution, 2 pi / 2^16 (0: exact)",
                               ge=0.0)
+    encoder_linear: float = P(1e-5, "m", "encoder resolution of prismatic joints and of the 6-D handle's "
+                              "position axes on a site whose encoders are on (encoder_slave / encoder_master "
+                              "> 0; 0 there: every coordinate exact): a linear scale's 10 um (a 6-D haptic "
+                              "handle resolves 1-10 um; ours) (0: exact)", ge=0.0)
     velocity: str = P("encoder", "", "joint velocities: 'encoder' (difference of the quantised positions, "
                       "low-passed) or 'ideal' (exact)", choices=("ideal", "encoder"))
     velocity_cutoff: float = P(50.0, "Hz", "cut-off of the encoder velocity's first-order filter", gt=0.0)

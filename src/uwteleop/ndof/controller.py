@@ -29,8 +29,8 @@ from .hydro import fluid_wrenches_kernel, kirchhoff_columns_kernel, link_columns
 from .rbd import actual_regressor_columns, pack_chain, regressor_columns, regressor_pair
 from .rbd import task_kinematics
 from .step import (KA_NAMES, N_KA, AsmcPack, asmc_law, asmc_references, asmc_step, composite_input,
-                   damped_inverse_kernel, dob_step, environment_columns, pseudo_inertia, remember,
-                   restart_axes, shape_axes)
+                   damped_inverse_kernel, dob_step, environment_columns, limit_rates, pseudo_inertia,
+                   remember, restart_axes, shape_axes)
 
 __all__ = ["Regressor", "ASMC", "JointDOB", "damped_inverse", "SingularityWarning"]
 
@@ -279,6 +279,7 @@ class ASMC:
         self.c_acc = asmc.lambda_f * T / (1.0 - self.af)  # W's acceleration gain (step.composite_input)
         self.Omega = np.array(asmc.Omega, dtype=float)
         self.warned = False
+        self.rate_limited = False     # the reference-rate governor bound at the last step (step.limit_rates)
         self.sigma_min = math.inf
         # 'physical' (ours, MODEL.md): the scales and friction in [0, scale_max x nominal], each link's
         # pseudo-inertia >= 1e-3 x the smallest eigenvalue of its nominal one (positive definite)
@@ -317,9 +318,21 @@ class ASMC:
                              x_s0=np.ascontiguousarray(self.reg.x_s0, dtype=float),
                              theta0=self.reg.theta_nominal.copy(), leak=leak,
                              eta0=np.array(asmc.eta_hat0, float),
-                             eta_max=np.array(eta_bounds(asmc, m_min, T), float))
+                             eta_max=np.array(eta_bounds(asmc, m_min, T), float),
+                             v_max=self.rate_limits(arm, asmc))
         self._Y = np.zeros((arm.n, self.reg.p))
         self._Ya = np.zeros((arm.n, self.reg.p))
+
+    @staticmethod
+    def rate_limits(arm: Arm, asmc) -> np.ndarray:
+        """The joint rates the reference-rate governor holds the reference within (``step.limit_rates``):
+        ``asmc.v_limit_scale`` x the joints' URDF velocity limits ``arm.v_max`` [rad/s or m/s]; 0: off
+        (every entry inf, the law as the paper's, bit for bit)."""
+        scale = float(getattr(asmc, "v_limit_scale", 0.0))
+        v_max = np.asarray(arm.v_max, dtype=float)
+        if scale <= 0.0:
+            return np.full(v_max.shape, np.inf)
+        return np.where(np.isfinite(v_max) & (v_max > 0.0), scale * v_max, np.inf)
 
     def initial_state(self, q0, v0):
         """The state at t = 0: the filters of eqs. (24)-(25) at the initial state, as the 1-DOF's
@@ -384,22 +397,24 @@ class ASMC:
         th, eta, W, tau_f, q_p, v_p, x_p, J_p, jdv_p, g_p, ref = (np.array(st[key], dtype=float)
                                                                   for key in keys)
         if reg.chain is not None:
-            tau_s, phi, e, smin = asmc_step(reg.chain, ka, q, v, x_d, xd_d, xdd_d, f_s, th, eta, W, tau_f,
+            tau_s, phi, e, smin, governed = asmc_step(reg.chain, ka, q, v, x_d, xd_d, xdd_d, f_s, th, eta, W, tau_f,
                                             q_p, v_p, x_p, J_p, jdv_p, g_p, ref, self._Y, self._Ya)
         else:
             x, J, jdv, Jd = self._kinematics(q, v)
             xs_d, xds_d, xdds_d = shape_axes(x_d, xd_d, xdd_d, ref, ka.k)      # as step._asmc_step
             e, phi, xd, xdd_r, qd_r, qdd_r, s, gate, smin = asmc_references(
                 x, J, Jd, v, xs_d, xds_d, xdds_d, f_s, ka.k)
+            governed = limit_rates(phi, xd, xdd_r, qd_r, qdd_r, s, ka.v_max)  # as step._asmc_step
             e = e + (xs_d - x_d)                                             # against the command
             Y = reg.columns(q, v, qd_r, qdd_r, x, xd, xdd_r, J, gate)  # eq. (17)
             Ya = Y
             if self.a.composite:      # the previous sample's actual motion (step.composite_input)
                 acc, xd_p, xdd_p = composite_input(v, v_p, J_p, jdv_p, ka.k)
                 Ya = reg.columns_actual(q_p, v_p, acc, x_p, xd_p, xdd_p, J_p, float(g_p[0]))
-            tau_s = asmc_law(Y, Ya, J, phi, s, q, v, th, eta, W, tau_f, ka)
+            tau_s = asmc_law(Y, Ya, J, phi, s, q, v, th, eta, W, tau_f, ka, not governed)
             remember(q, v, x, J, jdv, gate, q_p, v_p, x_p, J_p, jdv_p, g_p)
         self.note_sigma(t, smin)
+        self.rate_limited = bool(governed)
         for key, val in zip(keys, (th, eta, W, tau_f, q_p, v_p, x_p, J_p, jdv_p, g_p, ref), strict=True):
             st[key] = val
         return tau_s, phi, e, st

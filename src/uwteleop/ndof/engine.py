@@ -37,12 +37,12 @@ from .loading import load_spec, preset_dir
 from .pose import check_mapping
 from .hydro import Fluid
 from .plant import initial_state, pack_plant_params, plant_outputs, rk4_period, state_size
-from .rbd import pack_chain, solve_kernel
+from .rbd import PRISMATIC, chain_fields, pack_chain, solve_kernel
 from .small import mtv, mv   # the compiled loop's products: every path the same bits
 from .config import IDEALISED_FILE, NdofConfig
 from .friction import LUGRE_HR_MAX
 from .controller import ASMC, JointDOB
-from .sensors import pack_sensor, sensor_state0
+from .sensors import joint_resolutions, pack_sensor, sensor_state0
 from .step import LOG_PREFIXES, LOG_SCALARS, STATUS_DONE, STATUS_OFF_GRID, STATUS_ROW, limit_asmc, run_loop
 
 __all__ = ["Setup", "simulate_config", "compute_metrics"]
@@ -421,8 +421,10 @@ def simulate_config(
             float(k_f), bool(wire), bool(exact), float(cfg.asmc.lambda_a), float(aa), float(h), int(sub),
             int(N), float(limit),
             S.f_limit, S.tau_limit, sensors_on, int(cfg.sim.seed), ks_m, ks_s,
-            sensor_state0(S.q_m0, np.zeros(n), out[2], ks_m),
-            sensor_state0(S.q_s0, np.zeros(n), out[7], ks_s), log)
+            sensor_state0(S.q_m0, np.zeros(n), out[2], ks_m, joint_resolutions(
+                chain_fields(mc).kind == PRISMATIC, se.encoder_master, se.encoder_linear)),
+            sensor_state0(S.q_s0, np.zeros(n), out[7], ks_s, joint_resolutions(
+                chain_fields(sc).kind == PRISMATIC, se.encoder_slave, se.encoder_linear)), log)
         if k_sing >= 0:      # the sample's own sigma_min is the running minimum the log holds there
             S.asmc.note_sigma(k_sing * T, float(log[k_sing, names.index("sigma_min_J")]))
         S.asmc.sigma_min = min(S.asmc.sigma_min, float(smin))
@@ -509,7 +511,7 @@ def simulate_config(
                 y[n_y - n_a :] if n_a else tau_new,     # tau_a: the actuators' torque (torque: tau_s)
                 st["eta_hat"],
                 th[env_sl][:3],
-                [fl.s_A, 1.0 if sat else 0.0, sat_m, S.asmc.sigma_min],
+                [fl.s_A, 1.0 if sat else 0.0, sat_m, 1.0 if S.asmc.rate_limited else 0.0, S.asmc.sigma_min],
                 [float(zc[:, ZC_E_CHANNEL].sum())],
             ]
         )
@@ -586,7 +588,9 @@ def compute_metrics(traj, cfg: NdofConfig, n: int, v_max=None) -> dict:
     1-DOF metrics' accumulator (:func:`uwteleop.analysis.metrics.error_metrics`).  The stability
     verdict (:func:`uwteleop.analysis.verdict.ndof_verdict`: a growing oscillation in a joint velocity
     v_s_j, the error norm or a joint command tau_s_j; a joint beyond ``v_max`` (n,), its URDF velocity
-    limits [rad/s or m/s], when given): ``verdict``, ``verdict_reason`` and its numbers."""
+    limits [rad/s or m/s], when given): ``verdict``, ``verdict_reason`` and its numbers.  The fractions of
+    the samples with a slave joint's command clipped to its effort limit (``saturated_fraction``) and with
+    the reference rates held to the joints' velocity limits (``rate_limited_fraction``, ``step.limit_rates``)."""
     from ..analysis.metrics import contact_intervals, error_metrics
     from ..analysis.verdict import ndof_verdict
 
@@ -611,6 +615,8 @@ def compute_metrics(traj, cfg: NdofConfig, n: int, v_max=None) -> dict:
         contact_intervals=contacts,
         n_contacts=len(contacts),
         min_sigma_J=float(np.nanmin(traj["sigma_min_J"])) if t.size else float("nan"),
+        saturated_fraction=float(np.mean(traj["sat_s"])) if t.size else float("nan"),
+        rate_limited_fraction=float(np.mean(traj["sat_v"])) if t.size else float("nan"),
         diverged=False,
         **verdict,
     )

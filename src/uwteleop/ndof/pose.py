@@ -78,7 +78,8 @@ from .rbd import (_actual_regressor_columns, _crba, _forward_dynamics, _moving, 
 from .friction import LUGRE_HR_MAX
 from .small import inverse, mm, mtv, mv, smallest_singular_value
 from .step import (KA_AF, KA_COMPOSITE, KA_DAMPING, KA_E0, KA_F_GATE, KA_LAMBDA, KA_SIGMA_WARN, KA_T,
-                   asmc_law, composite_input, environment_columns, limit_asmc, remember, shape_axes)
+                   asmc_law, composite_input, environment_columns, limit_asmc, limit_rates, remember,
+                   shape_axes)
 
 __all__ = [
     "MAPPINGS",
@@ -272,6 +273,7 @@ def _pose_asmc_step(m, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta, e
         k_null, q_mid)
     for r in range(3):
         e[r] += xs_d[r] - x_d[r]                           # e against the command, as logged
+    governed = limit_rates(phi, mv(J, v), xdd_r, qd_r, qdd_r, s, ka.v_max)   # rated joint speeds (ours)
     # the environment's columns on the tool's position (ka.normal = [n; 0, 0, 0], x_s0 = [x_s0; 0, 0, 0])
     gate = 1.0 if f_s @ f_s > k[KA_F_GATE] * k[KA_F_GATE] else 0.0
     e0 = int(k[KA_E0])
@@ -286,7 +288,7 @@ def _pose_asmc_step(m, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta, e
         Ya[:] = 0.0
         _actual_regressor_columns(m, q_prev, v_prev, acc, Ya)
         environment_columns(Ya, J_prev, ka.normal, x_prev, xd_p, xdd_p, ka.x_s0, e0, gate_prev[0])
-    tau = asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka)   # eqs. (18)-(25)
+    tau = asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka, not governed)   # eqs. (18)-(25)
     remember(q, v, x6, Ju, jdv, gate, q_prev, v_prev, x_prev, J_prev, jdv_prev, gate_prev)
     if K_null > 0.0 and k_null > 0.0 and q.shape[0] > 6:
         H = _crba(m, q, 1.0)                               # the nominal H (added mass included)
@@ -295,7 +297,7 @@ def _pose_asmc_step(m, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta, e
         af = k[KA_AF]
         for i in range(tau_f.shape[0]):                    # tau_f of eq. (25) filters the total torque
             tau_f[i] += (1.0 - af) * tau_n[i]
-    return tau, phi, e, smin
+    return tau, phi, e, smin, governed
 
 
 @jit
@@ -306,7 +308,8 @@ def pose_asmc_step(c, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta, et
     k_null [1/s], K_null [1/s]] (``pose.*``), q_mid (n,), f_s (3,) the tool's contact force [N];
     the state (theta, eta, W, tau_f and the previous sample's q, v, x (6,), J (6, n), Jdot v (6,), gate)
     in place, as ``step.asmc_step``.  Returns (tau_s (n,),
-    phi (6,), e (6,), sigma_min), e and phi in the scaled coordinates of :func:`pose_references`."""
+    phi (6,), e (6,), sigma_min, rate-limited: ``step.limit_rates``), e and phi in the scaled coordinates
+    of :func:`pose_references`."""
     return _pose_asmc_step(chain_fields(c), ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta, eta, W,
                            tau_f, q_prev, v_prev, x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya)
 
@@ -362,7 +365,7 @@ def _deriv(ms, t, y, tau, fl, scales, env):
 
 
 # log columns: per joint (q, v, tau), per task coordinate (x_d, x_s: position 3; e, phi: 6), scalars
-POSE_LOG = ("e_pos", "e_ori", "sigma_min_J", "sat_s", "dq_mid", "f_s_0", "f_s_1", "f_s_2")
+POSE_LOG = ("e_pos", "e_ori", "sigma_min_J", "sat_s", "sat_v", "dq_mid", "f_s_0", "f_s_1", "f_s_2")
 
 
 # the command table of :func:`run_pose_loop`, one row per sample: the master's task coordinates as the
@@ -406,7 +409,7 @@ def run_pose_loop(sc, cn, ka, kp, q_mid, y, theta, eta, W, tau_f, q_prev, v_prev
         f_n, _ = _contact(m_s, q, v, env)                  # sense: the tool's force, along the normal
         f_s = f_n * env[3:6]
         theta0, eta0, tau_f0 = theta.copy(), eta.copy(), tau_f.copy()
-        tau_c, phi, e, smin = _pose_asmc_step(m_n, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta,
+        tau_c, phi, e, smin, gov = _pose_asmc_step(m_n, ka, kp, q_mid, q, v, x_d, R_d, xd_d, xdd_d, f_s, theta,
                                               eta, W, tau_f, q_prev, v_prev, x_prev, J_prev, jdv_prev,
                                               gate_prev, ref, Y, Ya)
         tau, sat = limit_asmc(tau_c, tau_lim, theta, theta0, eta, eta0, tau_f, tau_f0, ka.k[KA_AF])
@@ -432,8 +435,9 @@ def run_pose_loop(sc, cn, ka, kp, q_mid, y, theta, eta, W, tau_f, q_prev, v_prev
         row[o + 2] = smin
         row[o + 3] = 1.0 if sat else 0.0
         dq = q - q_mid
-        row[o + 4] = math.sqrt(dq @ dq)
-        row[o + 5], row[o + 6], row[o + 7] = f_s[0], f_s[1], f_s[2]
+        row[o + 4] = 1.0 if gov else 0.0
+        row[o + 5] = math.sqrt(dq @ dq)
+        row[o + 6], row[o + 7], row[o + 8] = f_s[0], f_s[1], f_s[2]
         if k == N:
             return N + 1
         for j in range(sub):                               # RK4, the torque held over the period
@@ -506,6 +510,10 @@ def pose_setup(cfg, friction_model: str = "tanh"):
     if env_c.enabled and env_c.m_e > 0.0:
         raise ConfigError(f"environment.m_e = {env_c.m_e!r}: the 6-D task's contact has no object mass "
                           "(not built); set it to 0")
+    if cfg.asmc.v_limit_scale > 0.0:
+        raise ConfigError(f"asmc.v_limit_scale = {cfg.asmc.v_limit_scale!r}: the reference-rate governor is built "
+                          "for 3-axis position tasks only (in a 6-D task it leaves the arm's self-motion "
+                          "unlimited: oberon7-free ran its wrist at 3.5x its rating under it); set it to 0")
     n = slave.n
     T = cfg.sim.T
     sc, cn = pack_chain(slave), pack_chain(slave_nom)
@@ -646,6 +654,7 @@ def simulate_pose(cfg, name: str = "custom", cmd=None):
                         max_ori_error_steady=m["max_force_error_steady"], peak_tau_s=m["peak_tau_s"],
                         min_sigma_J=float(np.nanmin(signals["sigma_min_J"])) if rows else float("nan"),
                         saturated_fraction=float(np.mean(signals["sat_s"])) if rows else float("nan"),
+                        rate_limited_fraction=float(np.mean(signals["sat_v"])) if rows else float("nan"),
                         diverged=rows < N + 1,
                         rms_force_error=float("nan"), max_force_error=float("nan"),
                         rms_force_error_steady=float("nan"), max_force_error_steady=float("nan"),

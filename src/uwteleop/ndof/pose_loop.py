@@ -383,8 +383,8 @@ def run_pose_bilateral(handle, mc, pp_m, hp, sc, pp_s, cn, ka, kp, q_mid, kd, z_
             for r in range(3):
                 xd_d[3 + r], xdd_d[3 + r] = w_d[r], wd_d[r]
         theta0, eta0, tau_f0 = theta.copy(), eta.copy(), tau_f.copy()
-        tau_c, phi, e, smin = _pose_asmc_step(m_n, ka, kp, q_mid, q_sr, v_sr, x_d, R_d, xd_d, xdd_d, f_sr,
-                                              theta, eta, W, tau_f, q_prev, v_prev, x_prev, J_prev, jdv_prev,
+        tau_c, phi, e, smin, gov = _pose_asmc_step(m_n, ka, kp, q_mid, q_sr, v_sr, x_d, R_d, xd_d, xdd_d,
+                                                   f_sr, theta, eta, W, tau_f, q_prev, v_prev, x_prev, J_prev, jdv_prev,
                                               gate_prev, ref, Y, Ya)
         tau_new, sat = limit_asmc(tau_c, tau_lim, theta, theta0, eta, eta0, tau_f, tau_f0, ka.k[KA_AF])
         if smin < sigma_min:
@@ -430,14 +430,15 @@ def run_pose_bilateral(handle, mc, pp_m, hp, sc, pp_s, cn, ka, kp, q_mid, kd, z_
         row[j + 1] = 2.0 * math.atan2(math.sqrt(e_o @ e_o), eta_e)
         row[j + 2] = 1.0 if sat else 0.0
         row[j + 3] = sat_m
-        row[j + 4] = math.sqrt(dq @ dq)
-        row[j + 5] = 1.0 if released else 0.0
-        row[j + 6] = sigma_min
+        row[j + 4] = 1.0 if gov else 0.0
+        row[j + 5] = math.sqrt(dq @ dq)
+        row[j + 6] = 1.0 if released else 0.0
+        row[j + 7] = sigma_min
         e_ch = 0.0
         for i in range(d):
-            row[j + 7 + i] = zc[i, ZC_E_CHANNEL]
+            row[j + 8 + i] = zc[i, ZC_E_CHANNEL]
             e_ch += zc[i, ZC_E_CHANNEL]
-        row[j + 7 + d] = e_ch
+        row[j + 8 + d] = e_ch
         for c in range(n_check):
             if not np.isfinite(row[c]) or abs(row[c]) > limit:
                 return STATUS_ROW, k, c, row[c], sigma_min
@@ -482,7 +483,7 @@ assert (CMD_NAMES.index("w_d_0"), CMD_NAMES.index("wd_d_0"), CMD_NAMES.index("xd
         CMD_NAMES.index("xdd_d_0"), CMD_NAMES.index("x_m_0")) == (CMD_W_D, CMD_WD_D, CMD_XD_D, CMD_XDD_D,
                                                                    CMD_X_M)
 # the scalars after the per-axis blocks; the last ones (sigma_min_J, E_ch_i, E_channel) are diagnostics
-SCALARS = ("e_pos", "e_ori", "sat_s", "sat_m", "dq_mid", "clutch")
+SCALARS = ("e_pos", "e_ori", "sat_s", "sat_m", "sat_v", "dq_mid", "clutch")
 
 
 def log_names(d: int, n_m: int, n: int) -> list[str]:
@@ -553,7 +554,9 @@ def simulate_pose_bilateral(cfg, name: str = "custom"):
     from .engine import _efforts, actuator_time_constants
     from .hydro import Fluid
     from .rbd import pack_chain
-    from .sensors import KS_AF, KS_ENCODER, KS_RES, KS_SIGMA_F, KS_SIGMA_V, pack_sensor, sensor_state0
+    from .rbd import PRISMATIC
+    from .sensors import (KS_AF, KS_ENCODER, KS_RES, KS_SIGMA_F, KS_SIGMA_V, joint_resolutions, pack_sensor,
+                          sensor_state0)
 
     wall0 = time.perf_counter()
     pz, ma, op = cfg.pose, cfg.master, cfg.operator
@@ -664,8 +667,13 @@ def simulate_pose_bilateral(cfg, name: str = "custom"):
     a0 = _master_sense(handle, chain_fields(mc), plant_fields(pp_m), hp, 0.0, y_m[:n_m], y_m[n_m:], u_m)
     zc = np.array([channel_state0(float(a0[2][i]), float(a0[3][i])) for i in range(d)])
     f0, t0 = _wrench(chain_fields(S.sc), y_s[:n], y_s[n:2 * n], env, S.tip)
-    zs_m = sensor_state0(q_m0, np.zeros(n_m), a0[1], ks_m)
-    zs_s = sensor_state0(S.q_start, np.zeros(n), np.zeros(n), ks_s)
+    # each coordinate's encoder step: the handle's position axes and prismatic joints in metres
+    lin_m = np.arange(n_m) < 3 if handle else chain_fields(mc).kind == PRISMATIC
+    zs_m = sensor_state0(q_m0, np.zeros(n_m), a0[1], ks_m,
+                         joint_resolutions(lin_m, se.encoder_master, se.encoder_linear))
+    zs_s = sensor_state0(S.q_start, np.zeros(n), np.zeros(n), ks_s,
+                         joint_resolutions(chain_fields(S.sc).kind == PRISMATIC, se.encoder_slave,
+                                           se.encoder_linear))
     zs_w = sensor_state0(np.zeros(6), np.zeros(6), np.concatenate([f0, t0]), ks_w)
     cl = np.array(pz.clutch, dtype=float)
     st = S.state
@@ -737,6 +745,7 @@ def _metrics(traj, cfg, d, n, v_max=None) -> dict:
     out.update(peak_f_s=mx(fs), peak_tau_tool=mx(tq), contact_intervals=contacts, n_contacts=len(contacts),
                min_sigma_J=float(np.nanmin(traj["sigma_min_J"])) if t.size else float("nan"),
                saturated_fraction=float(np.mean(traj["sat_s"])) if t.size else float("nan"),
+               rate_limited_fraction=float(np.mean(traj["sat_v"])) if t.size else float("nan"),
                clutch_released_fraction=float(np.mean(traj["clutch"])) if t.size else float("nan"),
                diverged=False)
     monitored = {**{f"v_s_{j}": traj[f"v_s_{j}"] for j in range(n)}, "e_pos": ep,

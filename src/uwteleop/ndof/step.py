@@ -23,7 +23,8 @@ onto, ``pi_eps`` (one per body) the smallest eigenvalue allowed to each body's p
 (:func:`project_pseudo_inertia`), ``Omega`` (3,) the switching-gain rates of eqs. (21)-(23),
 ``normal`` and ``x_s0`` (n,) of the environment's columns, ``theta0`` (p,) the nominal estimates the
 sigma-modification leaks toward and ``leak`` (p,) 1.0 on the columns it acts on (the arm's), 0.0 on the
-others (the environment's, whose nominal is unknown).
+others (the environment's, whose nominal is unknown); ``v_max`` (n,) the joint rates the reference-rate
+governor holds the reference within (:func:`limit_rates`; inf: unlimited).
 The ASMC state, in place: ``theta`` (p,), ``eta`` (3,), ``W`` (n, p), ``tau_f`` (n,), and the last
 sample's ``q_prev``, ``v_prev``, ``x_prev`` (n,), ``J_prev`` (n, n), ``jdv_prev`` (n,), ``gate_prev`` (1,)
 (what W's next input is built from, :func:`composite_input`).
@@ -39,8 +40,8 @@ from .._jit import jit
 from ..blocks.channel import (ZC_E_CHANNEL, account, master_pc, master_port, master_send, rx_index,
                               slave_port, slave_send)
 from ..blocks.master import limit_master, master_control
-from ..blocks.slave import (adapt_estimates, adapt_switching_gains, leak, low_pass_array, restart_reference,
-                            shape_at, switching_direction, switching_gain)
+from ..blocks.slave import (adapt_estimates, adapt_switching_gains, leak, low_pass_array, rate_scale,
+                            restart_reference, shape_at, switching_direction, switching_gain)
 from .small import inverse, mtv, mv, smallest_singular_value, symmetric_eigen
 from .plant import _outputs_from, _plant_terms, _rk4_period_from, fluid_at, op_force, plant_fields
 from .sensors import read_sensors, seed_sensors
@@ -51,6 +52,7 @@ __all__ = [
     "AsmcPack",
     "damped_inverse_kernel",
     "asmc_references",
+    "limit_rates",
     "environment_columns",
     "composite_input",
     "remember",
@@ -92,17 +94,18 @@ KA_NAMES = ("K_D", "EPS", "T", "AF", "LAMBDA", "DAMPING", "SIGMA_WARN", "COMPOSI
  KA_REF_OMEGA, KA_REF_A_MAX) = range(19)
 N_KA = 19
 AsmcPack = namedtuple("AsmcPack", ["k", "Gamma", "lower", "upper", "pi_eps", "Omega", "normal", "x_s0",
-                                   "theta0", "leak", "eta0", "eta_max"])
+                                   "theta0", "leak", "eta0", "eta_max", "v_max"])
 
 # -- the log's columns: per axis/joint (prefix_i), then the scalars; the order run_loop writes ------
 # (tau_s: the command as applied, after the limits; tau_a: the torque the slave's actuators deliver at
 # the sample, the actuator state of plant.py with slave.actuator = "first_order", tau_s with torque sources)
 LOG_PREFIXES = ("x_m", "x_d", "x_s", "f_op", "f_h", "f_s", "f_r", "tau_m", "u_m", "d_hat", "tau_s",
                 "q_m", "q_s", "v_m", "v_s", "e", "phi", "tau_a")
-# (sat_s, sat_m: 1.0 on a sample where a slave / master joint's command was clipped to its limit; the
+# (sat_s, sat_m: 1.0 on a sample where a slave / master joint's command was clipped to its limit; sat_v:
+# 1.0 where the slave's reference joint rates were scaled to the joints' velocity limits, limit_rates; the
 # last two columns are diagnostics the divergence check leaves out)
 LOG_SCALARS = ("eta_hat_0", "eta_hat_1", "eta_hat_2", "m_e_hat", "b_e_hat", "k_e_hat", "s_A", "sat_s",
-               "sat_m", "sigma_min_J", "E_channel")
+               "sat_m", "sat_v", "sigma_min_J", "E_channel")
 
 # run_loop's status: done; a logged signal left the plausible range (its column, or -1: theta_hat);
 # the state after integration did; f_op* was needed off its table's grid (the caller runs the period)
@@ -161,6 +164,35 @@ def asmc_references(x, J, Jd, v, x_d, xd_d, xdd_d, f_s, k):
     s = mv(Jinv, phi)                                      # Pi phi (joint part)
     gate = 1.0 if f_s @ f_s > k[KA_F_GATE] * k[KA_F_GATE] else 0.0
     return e, phi, xd, xdd_r, qd_r, qdd_r, s, gate, smin
+
+
+@jit
+def limit_rates(phi, xd, xdd_r, qd_r, qdd_r, s, v_max):
+    """The reference-rate governor (ours, MODEL.md "Limits a real arm enforces"): the reference joint
+    rates of eq. (3) scaled by kappa = ``blocks.slave.rate_scale`` (qd_r, v_max) <= 1, so that
+    |qd_r,i| <= v_max,i (the joints' URDF velocity limits) with the direction kept, in place:
+
+        qd_r <- kappa qd_r,  qdd_r <- kappa qdd_r,  xdd_r <- kappa xdd_r
+        phi <- xd - kappa x_dot_r = kappa phi + (1 - kappa) xd,  s <- s + (1 - kappa) qd_r
+
+    (x_dot_r = xd - phi; ``xd`` the task velocity in phi's coordinates; s = J^-1 phi keeps its
+    relation to phi).  The sliding variable then measures the departure from a motion the arm can
+    make: the ASMC drives the tool toward the command at the joints' rated speeds instead of winding
+    up against them.  kappa's own rate is left out of qdd_r (the regressor's reference acceleration),
+    so while the governor binds the caller holds the adaptation (as for an effort limit).  Returns
+    True where it binds; where it does not, nothing is touched (bit for bit)."""
+    kappa = rate_scale(qd_r, v_max)
+    if kappa == 1.0:
+        return False
+    c = 1.0 - kappa
+    for i in range(s.shape[0]):
+        s[i] += c * qd_r[i]
+        qd_r[i] *= kappa
+        qdd_r[i] *= kappa
+    for r in range(phi.shape[0]):
+        phi[r] = kappa * phi[r] + c * xd[r]
+        xdd_r[r] *= kappa
+    return True
 
 
 @jit
@@ -309,10 +341,12 @@ def limit_asmc(tau_s, tau_max, theta, theta0, eta, eta0, tau_f, tau_f0, af):
 
 
 @jit
-def asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka):
+def asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka, adapt=True):
     """The ASMC's control and adaptation at one sample (eqs. 18-25, signs as MODEL.md corrects them),
     given the regressors Y = Y(q, v, q_dot_r, q_ddot_r) and Ya, the actual motion's (eq. 17,
     :func:`composite_input`); updates theta, eta, W, tau_f in place and returns tau_s [N m] (n,).
+    ``adapt`` False: theta_hat and eta_hat are held at this sample (the reference-rate governor binds,
+    :func:`limit_rates`); W and tau_f filter as always.
 
         tau_s = Y theta_hat - J^T (K_d phi + tau_d),  tau_d = eta sat(phi / eps)       (18), (19)
         theta_hat <- theta_hat - T Gamma (Y^T s + W^T E_w), projected                     (20)
@@ -351,15 +385,16 @@ def asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka):
         low_pass_array(W, Ya, af)                                      # eq. (24)
         e_w = mv(W, theta) - tau_f                                     # eq. (25), joint space
         grad = grad + mtv(W, e_w)
-    if not nphi < k[KA_DEAD_ZONE]:                                     # dead zone on |phi| (robust, ours)
+    if adapt and not nphi < k[KA_DEAD_ZONE]:                           # dead zone on |phi| (robust, ours)
         sigma = k[KA_SIGMA]
         for i in range(theta.shape[0]):                                # eq. (20) + sigma-modification
             grad[i] = leak(grad[i], sigma * ka.leak[i], theta[i], ka.theta0[i])
         adapt_estimates(theta, ka.Gamma, grad, T, ka.lower, ka.upper)  # eq. (20), projected onto the box
         if k[KA_PHYSICAL] != 0.0:
             project_pseudo_inertia(theta, ka.pi_eps)                   # ours, MODEL.md
-    adapt_switching_gains(eta, ka.Omega, qn, vn2, nphi, eps, T,        # eqs. (21)-(23), bounded, leaking
-                          k[KA_SIGMA_ETA], ka.eta0, ka.eta_max)
+    if adapt:
+        adapt_switching_gains(eta, ka.Omega, qn, vn2, nphi, eps, T,    # eqs. (21)-(23), bounded, leaking
+                              k[KA_SIGMA_ETA], ka.eta0, ka.eta_max)
     low_pass_array(tau_f, tau_s, af)                                   # tau_f of eq. (25)
     return tau_s
 
@@ -396,6 +431,7 @@ def _asmc_step(m, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev,
     x, J, jdv, Jd = _task_motion(m, q, v)          # the tool's kinematics, one pass
     xs_d, xds_d, xdds_d = shape_axes(x_d, xd_d, xdd_d, ref, k)         # jumps shaped (ours)
     e, phi, xd, xdd_r, qd_r, qdd_r, s, gate, smin = asmc_references(x, J, Jd, v, xs_d, xds_d, xdds_d, f_s, k)
+    governed = limit_rates(phi, xd, xdd_r, qd_r, qdd_r, s, ka.v_max)   # the joints' rated speeds (ours)
     e0 = int(k[KA_E0])
     Y[:] = 0.0
     _regressor_columns(m, q, v, qd_r, qdd_r, Y)                        # eq. (17)
@@ -405,9 +441,9 @@ def _asmc_step(m, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev,
         Ya[:] = 0.0
         _actual_regressor_columns(m, q_prev, v_prev, acc, Ya)
         environment_columns(Ya, J_prev, ka.normal, x_prev, xd_p, xdd_p, ka.x_s0, e0, gate_prev[0])
-    tau_s = asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka)
+    tau_s = asmc_law(Y, Ya, J, phi, s, q, v, theta, eta, W, tau_f, ka, not governed)
     remember(q, v, x, J, jdv, gate, q_prev, v_prev, x_prev, J_prev, jdv_prev, gate_prev)
-    return tau_s, phi, e + (xs_d - x_d), smin           # e against the command x_d, as logged
+    return tau_s, phi, e + (xs_d - x_d), smin, governed   # e against the command x_d, as logged
 
 
 @jit
@@ -415,8 +451,9 @@ def asmc_step(c, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev, 
               jdv_prev, gate_prev, ref, Y, Ya):
     """The task-space ASMC at one sample on the nominal model's packed chain ``c`` (``rbd.pack_chain``):
     kinematics and regressor compiled, then :func:`asmc_references`, :func:`composite_input` and
-    :func:`asmc_law`, the command first through :func:`shape_axes` (state ``ref``).  ``Y``, ``Ya`` (n, p):
-    work arrays.  Updates the state in place; returns (tau_s, phi, e = x - x_d, sigma_min(J))."""
+    :func:`asmc_law`, the command first through :func:`shape_axes` (state ``ref``), the reference rates
+    through :func:`limit_rates`.  ``Y``, ``Ya`` (n, p): work arrays.  Updates the state in place; returns
+    (tau_s, phi, e = x - x_d, sigma_min(J), rate-limited)."""
     return _asmc_step(chain_fields(c), ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev, v_prev,
                       x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya)
 
@@ -426,19 +463,19 @@ def _asmc_step_limited(m, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f,
                        J_prev, jdv_prev, gate_prev, ref, Y, Ya, tau_lim):
     """:func:`_asmc_step` then the actuator limits with anti-windup (:func:`limit_asmc`): the slave's
     control sample as the simulator and the slave site run it.  Returns (tau_s applied, phi, e,
-    sigma_min, saturated)."""
+    sigma_min, saturated, rate-limited)."""
     theta0, eta0, tau_f0 = theta.copy(), eta.copy(), tau_f.copy()
-    tau_c, phi, e, smin = _asmc_step(m, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev, v_prev,
-                                     x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya)
+    tau_c, phi, e, smin, gov = _asmc_step(m, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev,
+                                          v_prev, x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya)
     tau, sat = limit_asmc(tau_c, tau_lim, theta, theta0, eta, eta0, tau_f, tau_f0, ka.k[KA_AF])
-    return tau, phi, e, smin, sat
+    return tau, phi, e, smin, sat, gov
 
 
 @jit
 def asmc_step_limited(c, ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev, v_prev, x_prev,
                       J_prev, jdv_prev, gate_prev, ref, Y, Ya, tau_lim):
     """:func:`asmc_step` with the actuator limits tau_lim (n,) [N m] and anti-windup, in one call (the
-    slave site's).  Returns (tau_s applied, phi, e, sigma_min, saturated)."""
+    slave site's).  Returns (tau_s applied, phi, e, sigma_min, saturated, rate-limited)."""
     return _asmc_step_limited(chain_fields(c), ka, q, v, x_d, xd_d, xdd_d, f_s, theta, eta, W, tau_f, q_prev,
                               v_prev, x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya, tau_lim)
 
@@ -557,7 +594,7 @@ def run_loop(mc, sc, pp, cn, ka, kd, z_dob, kc, sched, nf, nb, ring_f, ring_b, z
             xdd_mr = lambda_a * (v_rx - v_mf)
             v_mf = aa * v_mf + (1.0 - aa) * v_rx
         x_d = x_s0 + k_pos * (x_rx - x_m0)
-        tau_new, phi, e, smin, sat = _asmc_step_limited(
+        tau_new, phi, e, smin, sat, gov = _asmc_step_limited(
             m_n, ka, q_sr, v_sr, x_d, k_pos * v_rx, k_pos * xdd_mr, f_sr, theta, eta, W, tau_f, q_prev,
             v_prev, x_prev, J_prev, jdv_prev, gate_prev, ref, Y, Ya, tau_lim)
         if smin < sigma_min:
@@ -595,8 +632,8 @@ def run_loop(mc, sc, pp, cn, ka, kd, z_dob, kc, sched, nf, nb, ring_f, ring_b, z
         e_ch = 0.0
         for i in range(n):
             e_ch += zc[i, ZC_E_CHANNEL]
-        row[j + 3], row[j + 4], row[j + 5] = s_A, 1.0 if sat else 0.0, sat_m
-        row[j + 6], row[j + 7] = sigma_min, e_ch
+        row[j + 3], row[j + 4], row[j + 5], row[j + 6] = s_A, 1.0 if sat else 0.0, sat_m, 1.0 if gov else 0.0
+        row[j + 7], row[j + 8] = sigma_min, e_ch
         for c in range(n_cols - 2):
             if not np.isfinite(row[c]) or abs(row[c]) > limit:
                 return STATUS_ROW, k, c, row[c], sigma_min, k_sing

@@ -78,6 +78,7 @@ _NDOF_UNITS = {
     "rms_force_error": "N", "max_force_error": "N", "rms_force_error_steady": "N",
     "max_force_error_steady": "N", "peak_tau_s": "N m", "peak_f_s": "N", "n_contacts": "count",
     "min_sigma_J": "m", "chattering_tau_s": "N m", "chattering_ratio": "1", "t_end": "s",
+    "saturated_fraction": "1", "rate_limited_fraction": "1",
     # the stability verdict's numbers (uwteleop.analysis.verdict.ndof_verdict)
     "verdict_unstable": "code", "verdict_growth": "1", "verdict_trend": "1",
     "verdict_amplitude": "of verdict_signal", "verdict_frequency": "Hz", "verdict_windows": "count",
