@@ -28,16 +28,20 @@ import numpy as np
 from .._jit import jit
 
 __all__ = ["KS_NAMES", "N_KSEN", "N_ZSEN", "pack_sensor", "sensor_state0", "read_sensors", "seed_sensors",
-           "is_ideal"]
+           "is_ideal", "joint_resolutions"]
 
-# RES [rad or m] quantisation step; ENCODER 1.0: velocity by difference of the quantised positions;
+# RES [rad] the rotary joints' quantisation step (each joint's own step is its state's RES column,
+# :func:`joint_resolutions`); ENCODER 1.0: velocity by difference of the quantised positions;
 # AV the velocity filter's pole; SIGMA_V [rad/s]; AF the force filter's pole; SIGMA_F [N]; T [s]
 KS_NAMES = ("RES", "ENCODER", "AV", "SIGMA_V", "AF", "SIGMA_F", "T")
 KS_RES, KS_ENCODER, KS_AV, KS_SIGMA_V, KS_AF, KS_SIGMA_F, KS_T = range(7)
 N_KSEN = 7
-ZS_NAMES = ("Q", "V", "F")
-ZS_Q, ZS_V, ZS_F = range(3)
-N_ZSEN = 3
+# per joint: the last quantised position, the filtered velocity, the filtered force, and the joint's
+# encoder step [rad or m] (constant; set by sensor_state0: a prismatic joint's or a handle's linear axis
+# reads in metres, a rotary one in radians)
+ZS_NAMES = ("Q", "V", "F", "RES")
+ZS_Q, ZS_V, ZS_F, ZS_RES = range(4)
+N_ZSEN = 4
 
 
 def _pole(f_c: float, T: float) -> float:
@@ -58,14 +62,27 @@ def is_ideal(ks: np.ndarray) -> bool:
                 and ks[KS_AF] == 0.0 and ks[KS_SIGMA_F] == 0.0)
 
 
-def sensor_state0(q0: np.ndarray, v0: np.ndarray, f0: np.ndarray, ks: np.ndarray) -> np.ndarray:
-    """``zs`` at t = 0: at rest where the device is (the first difference gives v0's reading, 0)."""
+def joint_resolutions(prismatic, rotary: float, linear: float) -> np.ndarray:
+    """Each joint's encoder step: ``linear`` [m] where ``prismatic`` (n,) is true, else ``rotary`` [rad];
+    a site whose encoders are off (``rotary`` = 0) reads every coordinate exactly (0 everywhere)."""
+    if rotary == 0.0:
+        return np.zeros(len(prismatic))
+    return np.where(np.asarray(prismatic, dtype=bool), float(linear), float(rotary))
+
+
+def sensor_state0(q0: np.ndarray, v0: np.ndarray, f0: np.ndarray, ks: np.ndarray, res=None) -> np.ndarray:
+    """``zs`` at t = 0: at rest where the device is (the first difference gives v0's reading, 0); ``res``
+    (n,) each joint's encoder step (:func:`joint_resolutions`; default ks's RES for every joint)."""
     n = len(q0)
     z = np.zeros((n, N_ZSEN))
-    res = ks[KS_RES]
-    z[:, ZS_Q] = res * np.floor(np.asarray(q0) / res + 0.5) if res > 0.0 else q0
+    r = np.full(n, ks[KS_RES]) if res is None else np.asarray(res, dtype=float)
+    if r.shape != (n,):
+        raise ValueError(f"res: shape {r.shape}, must be ({n},), one step per joint")
+    q0 = np.asarray(q0, dtype=float)
+    z[:, ZS_Q] = np.where(r > 0.0, r * np.floor(q0 / np.where(r > 0.0, r, 1.0) + 0.5), q0)
     z[:, ZS_V] = v0
     z[:, ZS_F] = f0
+    z[:, ZS_RES] = r
     return z
 
 
@@ -82,9 +99,10 @@ def read_sensors(q, v, f, zs, ks):
     qm = np.empty(n)
     vm = np.empty(n)
     fm = np.empty(n)
-    res, T = ks[KS_RES], ks[KS_T]
+    T = ks[KS_T]
     av, af = ks[KS_AV], ks[KS_AF]
     for i in range(n):
+        res = zs[i, ZS_RES]
         qm[i] = res * math.floor(q[i] / res + 0.5) if res > 0.0 else q[i]
         if ks[KS_ENCODER] != 0.0:
             raw = (qm[i] - zs[i, ZS_Q]) / T
