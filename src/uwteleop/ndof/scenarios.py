@@ -18,7 +18,10 @@ from .config import NdofConfig
 __all__ = ["NdofScenario", "SCENARIOS", "FAMILY", "resolve", "simulate_config", "figures", "simulate"]
 
 
-# Per-arm bases (ours).  Gains: K_d sized to the arm's task-space inertia at q0 (smallest eigenvalue of
+# Per-arm bases (ours).  The workspace scaling k_pos keeps the commanded joint rates inside the arms'
+# URDF velocity limits (the slow hydraulic oberon3: 0.15-0.17 rad/s; with k_pos = 5 its elbow was asked
+# for 3.8x its rating; at 1 the commanded motion peaks at ~0.42 of it, the sensors' ripple included 0.72;
+# the reference-rate governor asmc.v_limit_scale holds what an operator asks beyond).  Gains: K_d sized to the arm's task-space inertia at q0 (smallest eigenvalue of
 # (J H^-1 J^T)^-1 with added mass: 0.13 kg alpha3, 1.2 kg planar2, 6 kg oberon3), a factor 3-4 inside
 # the sampled-loop limit T K_d / m < 2 (MODEL.md); k_force such that the reflected stiffness
 # k_force k_pos k_e (100 N/m) stays below the hand's k_op = 200 N/m (a stable force loop).
@@ -40,8 +43,8 @@ ARM_BASES: dict[str, dict] = {
         "operator.f_op_amp1": [2.0, 1.0, -2.0],
         "operator.f_op_amp2": [1.0, 1.0, -0.5],
         "environment.normal": [0.0, 0.0, -1.0],
-        "master.k_pos": 5.0,
-        "master.k_force": 0.02,
+        "master.k_pos": 1.0,
+        "master.k_force": 0.1,
         "asmc.Lambda": 40.0,
         "asmc.K_d": 6000.0,
     },
@@ -143,6 +146,8 @@ def _make() -> dict[str, NdofScenario]:
 # 7.2e-3 kg m^2: 7.4 N m s/rad).  The alpha5's operator moves in the arm's vertical plane (x, z): a
 # 5-DOF arm cannot hold the orientation while moving sideways (its base yaw turns the tool), so only
 # that plane is reachable with the 6-D command; on the handle it turns about y (pitch) only.
+# oberon7's k_pos = 1.25 keeps its joints inside their 0.25 / 0.5 rad/s ratings (at 5: 1.9x); the
+# reference-rate governor is off in 6-D (asmc.v_limit_scale = 0: pose.py refuses it, not built there).
 # k_force: the reflected stiffness k_force k_pos k_e (100 N/m) below the hand's k_op = 200 N/m, as the
 # 3-axis bases; k_torque: the tip's rotational stiffness k_e |tip|^2 reflected, k_torque k_rot k_e
 # |tip|^2 <= 1 N m/rad, below the wrist's 2 N m/rad (pose.op_rot).
@@ -178,14 +183,15 @@ POSE_BASES: dict[str, dict] = {
         "pose.master_amp": [0.02, 0.0, -0.02],
         "environment.enabled": False,
         "asmc.robust": "none",
+        "asmc.v_limit_scale": 0.0,
     },
     "oberon7": {
         "arm.slave": "oberon7",
         "arm.master": "phantom3",
         "pose.master": "arm",
         "master.mapping": "position_hold_orientation",
-        "master.k_pos": 5.0,
-        "master.k_force": 0.02,
+        "master.k_pos": 1.25,
+        "master.k_force": 0.08,
         "asmc.Lambda": 40.0,
         "asmc.K_d": 1500.0,
         "asmc.Gamma": [0.01, 0.5, 0.5, 0.5, 0.5],
@@ -196,17 +202,18 @@ POSE_BASES: dict[str, dict] = {
         "pose.master_amp": [0.02, 0.02, -0.02],
         "environment.enabled": False,
         "asmc.robust": "none",
+        "asmc.v_limit_scale": 0.0,
     },
 }
 # the 6-D handle (pose.master = "handle6"): operator amplitudes per axis x, y, z [N], roll, pitch, yaw
-# [N m]; the contact point 0.1 m (oberon7) / 0.05 m (alpha5) along the tool's x axis, below and ahead of
+# [N m]; oberon7's rotation scaling k_rot = 0.4 keeps its wrist inside 0.5 rad/s (at 1: 2.1-2.3x); the contact point 0.1 m (oberon7) / 0.05 m (alpha5) along the tool's x axis, below and ahead of
 # the tool point at q0, so the surface's force has a torque about the tool point (about world y)
 HANDLE = {
     "alpha5": {"pose.master": "handle6", "master.mapping": "position_orientation", "pose.k_rot": 1.0,
                "operator.f_op_amp1": [2.0, 0.0, -2.0, 0.0, 0.05, 0.0],
                "operator.f_op_amp2": [1.0, 0.0, -0.5, 0.0, 0.02, 0.0], "pose.tip": [0.05, 0.0, 0.0],
                "pose.k_torque": 0.1},
-    "oberon7": {"pose.master": "handle6", "master.mapping": "position_orientation", "pose.k_rot": 1.0,
+    "oberon7": {"pose.master": "handle6", "master.mapping": "position_orientation", "pose.k_rot": 0.4,
                 "operator.f_op_amp1": [2.0, 1.0, -2.0, 0.05, 0.05, 0.1],
                 "operator.f_op_amp2": [1.0, 1.0, -0.5, 0.02, 0.02, 0.05], "pose.tip": [0.1, 0.0, 0.0],
                 "pose.k_torque": 0.1},
