@@ -14,7 +14,8 @@ from uwteleop.errors import ConfigError
 from uwteleop.ndof import FAMILY
 from uwteleop.ndof.config import EXACT_SENSORS, IDEALISED_FILE
 from uwteleop.ndof.engine import simulate_config
-from uwteleop.ndof.sensors import is_ideal, pack_sensor, read_sensors, seed_sensors, sensor_state0
+from uwteleop.ndof.sensors import (is_ideal, joint_resolutions, pack_sensor, read_sensors, seed_sensors,
+                                   sensor_state0)
 
 T = 1e-3
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,6 +55,31 @@ def test_quantisation_and_encoder_velocity_closed_forms():
     err = np.abs(v[:, 0] - expect)
     assert err.max() <= res / T + 1e-9                  # never worse than one count per period
     assert abs(v[-200:, 0].mean() - w) < 0.02 * w       # and unbiased on average
+
+
+def test_each_joint_reads_at_its_own_step_linear_axes_in_metres():
+    """A 6-D handle's coordinates [x, y, z, roll, pitch, yaw]: the position axes quantised at the linear
+    step (10 um), the angles at the rotary one; the encoder velocity of a linear axis moving at 1 cm/s
+    has counts of 1e-5 m / T = 1 cm/s, not the rotary step read as metres (9.6 cm/s)."""
+    rot, lin = 2 * math.pi / 2**16, 1e-5
+    res = joint_resolutions(np.arange(6) < 3, rot, lin)
+    assert res.tolist() == [lin] * 3 + [rot] * 3
+    assert joint_resolutions(np.arange(6) < 3, 0.0, lin).tolist() == [0.0] * 6   # encoders off: exact
+    ks = pack_sensor(rot, "encoder", 50.0, 0.0, 0.0, 0.0, T)
+    p0 = np.array([0.1, -0.02, 0.05, 0.3, -0.1, 0.2])
+    z = sensor_state0(p0, np.zeros(6), np.zeros(6), ks, res)
+    rate = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
+    raw = []
+    for k in range(1, 200):
+        p = p0 + rate * k * T
+        qm, _, _ = read_sensors(p, np.zeros(6), np.zeros(6), z, ks)
+        np.testing.assert_allclose(qm / res, np.round(qm / res), atol=1e-6)
+        assert np.all(np.abs(qm - p) <= 0.5 * res * (1 + 1e-9))
+        raw.append(qm[0])
+    steps = np.abs(np.diff(raw))
+    assert steps.max() <= lin * (1 + 1e-6)          # one linear count per period at most
+    with pytest.raises(ValueError, match="one step per joint"):
+        sensor_state0(p0, np.zeros(6), np.zeros(6), ks, res[:3])
 
 
 def test_force_noise_has_the_filtered_variance():
