@@ -94,3 +94,24 @@ def test_adaptation_holds_while_the_governor_binds(overdriven):
     assert np.array_equal(eta[1:][held], eta[:-1][held])     # eta_hat unchanged on every bound sample
     free = ~gov[1:] & (np.abs(on["e_0"][1:]) > 0.0)
     assert np.any(eta[1:][free] != eta[:-1][free]) or eta.max() == 0.0
+
+
+def test_six_d_tasks_refuse_the_governor_in_one_line():
+    from uwteleop.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"asmc.v_limit_scale = 1.0: .*3-axis position tasks only.*set it to 0"):
+        simulate("alpha5-free", **{"sim.t_final": 0.01, "asmc.v_limit_scale": 1.0})
+
+
+def test_governor_limits_follow_the_urdf_and_the_scale():
+    from uwteleop.ndof.config import NdofConfig
+    from uwteleop.ndof.controller import ASMC
+
+    arm = load_arm("oberon3")
+    a = NdofConfig().asmc
+    assert a.v_limit_scale == 1.0
+    np.testing.assert_array_equal(ASMC.rate_limits(arm, a), arm.v_max)
+    half = NdofConfig().with_overrides({"asmc.v_limit_scale": 0.5}).asmc
+    np.testing.assert_array_equal(ASMC.rate_limits(arm, half), 0.5 * arm.v_max)
+    off = NdofConfig().with_overrides({"asmc.v_limit_scale": 0.0}).asmc
+    assert np.all(np.isinf(ASMC.rate_limits(arm, off)))
