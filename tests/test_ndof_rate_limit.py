@@ -115,3 +115,14 @@ def test_governor_limits_follow_the_urdf_and_the_scale():
     np.testing.assert_array_equal(ASMC.rate_limits(arm, half), 0.5 * arm.v_max)
     off = NdofConfig().with_overrides({"asmc.v_limit_scale": 0.0}).asmc
     assert np.all(np.isinf(ASMC.rate_limits(arm, off)))
+
+
+def test_where_the_governor_never_binds_the_run_is_bit_for_bit_the_law_without_it():
+    """alpha3-contact's joints stay below 0.8x their ratings: with and without the governor the same
+    log, column by column (kappa = 1 exactly touches nothing)."""
+    over = {"sim.t_final": 0.5}
+    on = simulate("alpha3-contact", **over)
+    off = simulate("alpha3-contact", **over, **{"asmc.v_limit_scale": 0.0})
+    assert on.metrics["rate_limited_fraction"] == 0.0
+    for key in on.signals:
+        np.testing.assert_array_equal(on[key], off[key], err_msg=key)
