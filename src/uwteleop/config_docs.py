@@ -88,6 +88,8 @@ _N_DOF = {
     "slave.actuator": "- (tau in eq. 1: tau_s, or its first-order lag tau_a; ours)",
     "slave.actuator_bandwidth": "f_a, T_a = 1 / (2 pi f_a) (actuator lag, ours)",
     "sensors.encoder_slave": "- (q_s quantum)", "sensors.encoder_master": "- (q_m quantum)",
+    "sensors.encoder_linear": "- (quantum of prismatic q and the handle's position)",
+    "asmc.v_limit_scale": "kappa: |kappa q_dot_r| <= scale x v_max (eq. 3's q_dot_r, ours)",
     "sensors.velocity": "- (how v is measured)", "sensors.velocity_cutoff": "- (velocity filter)",
     "sensors.velocity_noise": "- (noise on v)", "sensors.force_noise": "- (noise on f_s)",
     "sensors.hand_force_noise": "- (noise on f_h)", "sensors.force_cutoff": "- (force filters)",
