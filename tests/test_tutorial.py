@@ -1,5 +1,15 @@
 """docs/tutorial.md cannot rot: every ```python block runs, in order, in one namespace, in an empty
-folder, and every ```text block right after a python block is exactly what that block printed."""
+folder, and every ```text block right after a python block is exactly what that block printed --
+except a number the tutorial writes ``A±B``, which matches a printed number within B of A.
+
+``A±B`` is for switching quantities (TDPA's damping turns on and off; a packet is played or dropped)
+whose digits depend on the machine: another CPU, libm or numpy build computes the time-only signals
+with other last bits, and TDPA's switching amplifies them (issue 24: 5.83 N on one machine for 5.53 N
+on another).  A is this machine's value, B the bound ``tests/last_bits.py`` derives from that number's
+spread when every signal value is moved by -1/0/+1 ulp, 200 perturbations: the larger of 4 sqrt(2)
+times its standard deviation and its largest distance from A, rounded up to one digit
+(``last_bits.tolerance``; the table is in that file).  tests/test_last_bits.py checks that the
+perturbed runs stay within B, and that every number the tutorial writes exactly does not move."""
 
 from __future__ import annotations
 
@@ -13,6 +23,32 @@ import pytest
 
 TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.md"
 _FENCE = re.compile(r"^```([^\n]*)\n(.*?)^```[ \t]*$", re.M | re.S)
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_PLUS_MINUS = re.compile(rf"({_NUMBER})±({_NUMBER})")
+
+
+def matches(printed: str, expected: str) -> bool:
+    """``printed`` is ``expected``, character for character, except that a number written ``A±B`` in
+    ``expected`` matches any number within B of A (on its line, runs of spaces match any run: the
+    printed number's width differs from ``A±B``'s)."""
+    if "±" not in expected:
+        return printed == expected
+    got, want = printed.split("\n"), expected.split("\n")
+    if len(got) != len(want):
+        return False
+    for g, w in zip(got, want, strict=True):
+        if "±" not in w:
+            if g != w:
+                return False
+            continue
+        parts = _PLUS_MINUS.split(w)          # text, A, B, text, A, B, ..., text
+        texts, bounds = parts[0::3], list(zip(parts[1::3], parts[2::3], strict=True))
+        pattern = f"({_NUMBER})".join(re.sub(r"(\\ )+", " +", re.escape(t)) for t in texts)
+        m = re.fullmatch(pattern, g)
+        if m is None or not all(abs(float(x) - float(a)) <= float(b)
+                                for x, (a, b) in zip(m.groups(), bounds, strict=True)):
+            return False
+    return True
 
 
 def tutorial_blocks(text: str) -> list[dict]:
@@ -42,7 +78,7 @@ def _run(block: dict, ns: dict) -> None:
     with contextlib.redirect_stdout(buf):
         exec(compile(block["code"], f"{TUTORIAL.name}:{block['line']}", "exec"), ns)
     if block["expected"] is not None:
-        assert buf.getvalue() == block["expected"], (
+        assert matches(buf.getvalue(), block["expected"]), (
             f"docs/tutorial.md line {block['line']}: printed\n{buf.getvalue()}\nthe tutorial says\n"
             f"{block['expected']}")
 
