@@ -135,12 +135,15 @@ def test_growing_oscillation_in_delayed_contact_is_unstable(d, t_final):
     assert m["verdict_reason"].startswith("growing oscillation in")
 
 
-@pytest.mark.parametrize("d", [0.036, 0.054, 0.066])
+@pytest.mark.parametrize("d", [0.036, 0.066])
 def test_limit_cycle_in_delayed_contact_is_unstable(d):
     """Linearly unstable delays where the safe law's projection keeps the estimates bounded: the run ends
     on a limit cycle that no longer grows (the paper's unprojected law diverged at 38-64 ms).  Rule 6
-    flags it: the position error's high-passed RMS (measured 17-44 mm over the last 2 s, 4-6 Hz) far
-    above the 5 mm level, against <= 0.2 mm on the stable runs (test_stable_runs_are_stable)."""
+    flags it: the position error's high-passed RMS (measured 17-32 mm over the last 2 s, 3-5 Hz) far
+    above the 5 mm level, against <= 0.2 mm on the stable runs (test_stable_runs_are_stable).
+    54 ms, a limit cycle here inside the band that diverges (38-64 ms), is not an example: with the
+    signals' last bits moved (tests/last_bits.py) it diverges within 10 s in 27 of 30 runs -- the
+    machine decides.  36 and 66 ms keep their verdict, amplitude and frequency to the printed digit."""
     traj = _run("contact", _delay(d))
     m = traj.metrics
     assert traj.diverged is None and m["verdict"] == "unstable", m["verdict_reason"]
