@@ -12,6 +12,11 @@ off, a packet played or dropped) can move by a visible amount.
 
     python tests/last_bits.py [N]        # N perturbed runs (default 200) of each documented quantity
     python tests/last_bits.py --batch [N] # README's 101-delay batch (raw, contact): verdicts, N seeds
+    PYTHONPATH=tests pytest -p last_bits tests/...   # tests with the last bits moved (LAST_BITS_SEED)
+
+The last one is how a test is found to be fragile to another machine's last bits: a test that fails
+with the signals' last bits moved asserts digits that the machine decides (the bit-for-bit tests
+between two paths in one process still pass: both paths read the same moved signals).
 
 prints, for each quantity, the unperturbed value, the perturbed ones' min, max and standard deviation,
 and the largest distance from the unperturbed value.  ``tests/test_tutorial.py`` and the documents
@@ -45,6 +50,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import sys
 import zlib
 
@@ -71,6 +77,13 @@ def last_bit_noise(seed: int):
     finally:
         S.signal_column = original
         S._TABLES.clear()
+
+
+def pytest_configure(config):
+    """As a pytest plugin (``-p last_bits``): every test runs with the signals' last bits moved."""
+    noise = last_bit_noise(int(os.environ.get("LAST_BITS_SEED", "1000")))
+    noise.__enter__()
+    config.add_cleanup(lambda: noise.__exit__(None, None, None))
 
 
 def tolerance(nominal: float, perturbed: np.ndarray) -> float:
