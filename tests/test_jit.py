@@ -38,12 +38,21 @@ NDOF_SCRIPT = r"""
 import gc, json, sys
 import numpy as np
 from numba.core.runtime import rtsys
-from uwteleop import _jit, ndof
-from uwteleop.ndof.engine import simulate_config
+from uwteleop import _jit
+from uwteleop.ndof import load_arm, rbd
+
+arm = load_arm("oberon3", payload=0.25)
+c = rbd.pack_chain(arm)
+v_c = np.array([0.4, -0.2, 0.1])
 
 def run():
-    tr = simulate_config(ndof.resolve("planar2-contact", overrides={"sim.t_final": 0.3}), "planar2-contact")
-    return {k: tr[k].tolist() for k in tr.names}
+    rng = np.random.default_rng(12)
+    out = []
+    for _ in range(100):
+        q, v, a = (rng.normal(size=arm.n) for _ in range(3))
+        out += [rbd.rnea(c, q, v, a, 1.3, 0.9, 1.5, 1.2, v_c), rbd.crba(c, q, 1.3).ravel(),
+                rbd.forward_dynamics(c, q, v, a, 1.3, 0.9, 1.5, 1.2, v_c), *rbd.task_kinematics(c, q, v)]
+    return [np.asarray(x).ravel().tolist() for x in out]
 
 out = run()                               # (compiles, or loads the cache)
 gc.collect()
@@ -67,17 +76,22 @@ def _ndof_run(tmp_path, **env):
 
 def test_refprune_patch_changes_no_result_and_leaks_nothing(tmp_path):
     """The reference-count patch (``_jit._mark_propagated_errors``) removes increments and decrements,
-    never arithmetic: an n-DOF run (the whole compiled loop: plant, ASMC, DOB, channel, sensors) is bit
-    for bit the run compiled without it (its own cache); and numba's runtime counts every array it
-    allocated during three runs as freed when the runs are over (a pruned increment that was needed
-    would free an array twice or early, a kept decrement's loss would leak it)."""
+    never arithmetic: the arm's compiled dynamics (rnea, crba, forward dynamics, task kinematics: a
+    call graph of ~20 compiled functions over the chain's record and its arrays, where the pruned
+    pairs were) give, on 100 states, the numbers they give compiled without it, from a cold cache of
+    their own; and numba's runtime counts every array they allocated during three passes as freed
+    (a pruned increment that was needed would free an array twice or early, a kept decrement's loss
+    would leak it).  This used to compile the whole n-DOF loop cold, 80 s and 21 % of the suite (issue
+    24); these kernels compile cold in about a third of it.  The loop's other stages take the same
+    patched path (one mechanism, the same metadata on every propagated error); the 1-DOF loop is held
+    to its unpatched plain-Python source by test_compiled_equals_uncompiled."""
     patched = _ndof_run(tmp_path)
     plain = _ndof_run(tmp_path, UWTELEOP_NUMBA_REFPRUNE="0", NUMBA_CACHE_DIR=str(tmp_path / "numba"))
     assert patched["patched"] and not plain["patched"]
-    assert patched["log"].keys() == plain["log"].keys()
-    for key, values in patched["log"].items():
-        np.testing.assert_array_equal(np.array(values), np.array(plain["log"][key]), err_msg=key)
+    assert len(patched["log"]) == len(plain["log"]) == 700          # 100 states x 7 results
+    for i, (a, b) in enumerate(zip(patched["log"], plain["log"], strict=True)):
+        np.testing.assert_array_equal(np.array(a), np.array(b), err_msg=f"state {i // 7}, result {i % 7}")
     for run in (patched, plain):
-        assert run["alloc"] > 1000                    # the loop allocates (its small arrays) ...
-        assert run["free"] == run["alloc"]            # ... and frees every one
+        assert run["alloc"] > 1000                    # the kernels allocate (their small arrays) ...
+        assert run["free"] == run["alloc"]            # ... and free every one
         assert run["mi_free"] == run["mi_alloc"]
