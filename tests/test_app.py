@@ -39,6 +39,8 @@ from uwteleop.cli import main  # noqa: E402
 from uwteleop.errors import ConfigError  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+# the app serves on a loopback socket and a browser drives it: bounded below the suite's 600 s
+pytestmark = pytest.mark.timeout(300)
 
 
 def _metrics_of(source) -> dict:

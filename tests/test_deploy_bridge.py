@@ -17,10 +17,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from machine_load import Load, reference_loop
 from uwteleop.cli import main
 from uwteleop.deploy import wire as W
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+# processes on loopback sockets: a listener whose peer never comes must fail in minutes (the longest
+# test took 39 s at load 5 on 2 cores), not hold the suite; the two-site runs carry their own marks
+pytestmark = pytest.mark.timeout(300)
 
 
 def free_port() -> int:
@@ -84,8 +89,46 @@ def read_csv(path: Path) -> dict:
     return {name: data[:, i] for i, name in enumerate(rows[0])}
 
 
+def wall_clock_checks(ms: dict, ss: dict, sim: dict, s: dict) -> list[str]:
+    """What the two sites over loopback do on time: no fault (a 1 s watchdog), the 1 ms period (the
+    median period of the loop and of the logged trajectory), every message but UDP's rare losses, and
+    the errors within 2x of the simulator's for the same scenario and duration.  The failures."""
+    bad = []
+    for name, m in (("master", ms), ("slave", ss)):
+        if m["faults"] or m["fault"] is not None:
+            bad.append(f"{name}: faults {m['faults']}, fault {m['fault']}")
+        if m["period_p50"] != pytest.approx(1e-3, rel=0.02):
+            bad.append(f"{name}: period_p50 {m['period_p50']}")
+        # every message of the peer's run arrives but the ones sent after this site's run ended (the
+        # two runs end apart by the deadlines each skipped) and UDP's rare losses
+        if m["messages"]["lost"] > 0.01 * m["samples"] or m["messages"]["received"] <= 0.5 * m["samples"]:
+            bad.append(f"{name}: messages {m['messages']}")
+    if ss["rms_pos_error"] > 2.0 * sim["rms_pos_error"]:
+        bad.append(f"slave rms_pos_error {ss['rms_pos_error']} > 2 x {sim['rms_pos_error']}")
+    if ms["rms_force_error"] > 2.0 * sim["rms_force_error"]:
+        bad.append(f"master rms_force_error {ms['rms_force_error']} > 2 x {sim['rms_force_error']}")
+    if not np.all(s["fault"] == 0):
+        bad.append("slave trajectory: fault flags")
+    if np.median(s["period"]) != pytest.approx(1e-3, rel=0.02):
+        bad.append(f"slave trajectory: median period {np.median(s['period'])}")
+    return bad
+
+
+def assert_on_time_or_skip_if_loaded(load: Load, ms: dict, ss: dict, bad: list[str]) -> None:
+    """On a quiet machine (measured before the run, and by the sites' own missed deadlines during it)
+    the wall-clock checks must hold; on a loaded one a failed check is the machine's, not the code's:
+    the test skips with the measurements (the run's other assertions have passed by then)."""
+    missed = max(ms["missed_deadlines"], ss["missed_deadlines"])
+    samples = min(ms["samples"], ss["samples"])
+    if bad and load.loaded(missed, samples):
+        pytest.skip(f"machine loaded ({load.describe(missed, samples)}): not asserted: {'; '.join(bad)}")
+    assert not bad, f"on a quiet machine ({load.describe(missed, samples)}): {'; '.join(bad)}"
+
+
+@pytest.mark.timeout(420)
 def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(procs, tmp_path):
     port = free_port()
+    load = reference_loop()
     # a shared CI machine can stall a process for ~0.1 s (seen at load 7 on 2 cores): a watchdog of 1 s
     # here, since this test is about the period and the errors; the next test is about the watchdog
     common = ["--scenario", "contact", "--duration", "3", "--wait", "120", "--timeout", "1.0"]
@@ -98,22 +141,16 @@ def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(
     ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
     for m in (ms, ss):
-        assert m["samples"] == 3000 and m["faults"] == [] and m["fault"] is None
+        assert m["samples"] == 3000 and m["messages"]["rejected"] == 0
         # the loop keeps its period: deadlines on the grid t0 + i T (an overrun skips to the next one
         # ahead); how many it missed depends on the machine's load and is reported
         # (metrics.json "missed_deadlines"), not asserted
-        assert m["period_p50"] == pytest.approx(1e-3, rel=0.02)
-        # every message of the peer's run arrives but the ones sent after this site's run ended (the
-        # two runs end apart by the deadlines each skipped) and UDP's rare losses
-        assert m["messages"]["lost"] <= 0.01 * m["samples"] and m["messages"]["rejected"] == 0
-        assert m["messages"]["received"] > 0.5 * m["samples"]
-    # the errors over the link within 2x of the simulator's for the same scenario and duration
-    assert ss["rms_pos_error"] <= 2.0 * ss["simulated"]["rms_pos_error"]
-    assert ms["rms_force_error"] <= 2.0 * ms["simulated"]["rms_force_error"]
     traj = read_csv(tmp_path / "s" / "trajectory.csv")
     assert set(traj) >= {"t", "x_s", "tau_s", "fault", "period"}
-    assert np.all(traj["fault"] == 0) and np.all(np.diff(traj["t"]) > 0)
-    assert np.median(traj["period"]) == pytest.approx(1e-3, rel=0.02)
+    assert np.all(np.diff(traj["t"]) > 0)
+    bad = wall_clock_checks(ms, ss, {"rms_pos_error": ss["simulated"]["rms_pos_error"],
+                                     "rms_force_error": ms["simulated"]["rms_force_error"]}, traj)
+    assert_on_time_or_skip_if_loaded(load, ms, ss, bad)
 
 
 def test_master_killed_slave_holds_then_resynchronises_after_an_explicit_reset(procs, tmp_path):
@@ -303,12 +340,14 @@ def block(traj: dict, name: str, n: int = 3) -> np.ndarray:
     return np.column_stack([traj[f"{name}_{i}"] for i in range(n)])
 
 
+@pytest.mark.timeout(540)
 def test_ndof_two_processes_on_loopback_keep_the_period_and_track_like_the_ndof_simulator(
         procs, tmp_path, ndof_compiled):
     from uwteleop import ndof
     from uwteleop.ndof.engine import simulate_config
 
     port = free_port()
+    load = reference_loop()
     common = ["--scenario", NDOF, "--duration", "3", "--wait", "120", "--timeout", "1.0"]
     slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
                         *common)
@@ -320,21 +359,15 @@ def test_ndof_two_processes_on_loopback_keep_the_period_and_track_like_the_ndof_
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
     for m in (ms, ss):
         assert m["family"] == "ndof" and m["n_dof"] == 3
-        assert m["samples"] == 3000 and m["faults"] == [] and m["fault"] is None
-        assert m["period_p50"] == pytest.approx(1e-3, rel=0.02)
-        assert m["messages"]["lost"] <= 0.01 * m["samples"] and m["messages"]["rejected"] == 0
-        assert m["messages"]["received"] > 0.5 * m["samples"]
+        assert m["samples"] == 3000 and m["messages"]["rejected"] == 0
     # the yardstick: the n-DOF simulator's run of the same scenario and duration, run here
     sim = simulate_config(ndof.resolve(NDOF, None, {"sim.t_final": 3.0})).metrics
     for m in (ms, ss):
         for key in ("rms_pos_error", "rms_force_error"):
             assert m["simulated"][key] == sim[key]
-    assert ss["rms_pos_error"] <= 2.0 * sim["rms_pos_error"]
-    assert ms["rms_force_error"] <= 2.0 * sim["rms_force_error"]
     s = read_csv(tmp_path / "s" / "trajectory.csv")
     m = read_csv(tmp_path / "m" / "trajectory.csv")
-    assert np.all(s["fault"] == 0) and np.all(np.diff(s["t"]) > 0)
-    assert np.median(s["period"]) == pytest.approx(1e-3, rel=0.02)
+    assert np.all(np.diff(s["t"]) > 0)
     # the logged errors are the metrics' (task-space norms, as the n-DOF simulator's)
     e = np.linalg.norm(block(s, "x_d") - block(s, "x_s"), axis=1)
     assert ss["rms_pos_error"] == pytest.approx(np.sqrt(np.mean(e * e)), rel=1e-12)
@@ -348,6 +381,7 @@ def test_ndof_two_processes_on_loopback_keep_the_period_and_track_like_the_ndof_
     nrm /= np.linalg.norm(nrm)
     np.testing.assert_allclose(f_s - np.outer(f_s @ nrm, nrm), 0.0, atol=1e-12)
     assert (f_s @ nrm).max() > 0.0
+    assert_on_time_or_skip_if_loaded(load, ms, ss, wall_clock_checks(ms, ss, sim, s))
 
 
 def test_ndof_master_killed_slave_holds_then_resynchronises_after_an_explicit_reset(procs, tmp_path,

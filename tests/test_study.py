@@ -19,6 +19,8 @@ from uwteleop.study import (StudyError, grid_view, load_study, montecarlo, run_c
                             sweep)
 
 T_SHORT = {"sim.t_final": 1.5}          # short runs keep the suite fast; the engine is the same
+# a Dask cluster on loopback (its scheduler and workers listen on sockets): bounded like the sites
+pytestmark = pytest.mark.timeout(300)
 DIST = {"slave.m_ad_amp": ("uniform", 2.5, 7.5), "environment.k_e": ("loguniform", 300.0, 3000.0),
         "sim.noise_x": ("choice", [0.0, 1e-4]), "slave.disturbance": ("choice", ["force", "damping"])}
 
