@@ -160,6 +160,7 @@ def test_filtered_acceleration_identity():
     assert abs(lam * T * af / (1.0 - af) / c - af) < 1e-15
 
 
+@pytest.mark.slow
 def test_disturbance_closed_form_both_plant_paths():
     """The n-DOF slave's d(t) (eq. 1 plus Sec. 6's d): on the one-joint arm at rest, a_s =
     (tau + d(t)) / (m_s + m_ad(t)), on the compiled plant and on the Pinocchio reference alike."""

@@ -125,6 +125,7 @@ def assert_on_time_or_skip_if_loaded(load: Load, ms: dict, ss: dict, bad: list[s
     assert not bad, f"on a quiet machine ({load.describe(missed, samples)}): {'; '.join(bad)}"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(420)
 def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(procs, tmp_path):
     port = free_port()
@@ -153,6 +154,7 @@ def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(
     assert_on_time_or_skip_if_loaded(load, ms, ss, bad)
 
 
+@pytest.mark.slow
 def test_master_killed_slave_holds_then_resynchronises_after_an_explicit_reset(procs, tmp_path):
     port = free_port()
     timeout = 1.0                         # channel.timeout: above the stalls of a loaded CI machine
@@ -340,6 +342,7 @@ def block(traj: dict, name: str, n: int = 3) -> np.ndarray:
     return np.column_stack([traj[f"{name}_{i}"] for i in range(n)])
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(540)
 def test_ndof_two_processes_on_loopback_keep_the_period_and_track_like_the_ndof_simulator(
         procs, tmp_path, ndof_compiled):
@@ -384,6 +387,7 @@ def test_ndof_two_processes_on_loopback_keep_the_period_and_track_like_the_ndof_
     assert_on_time_or_skip_if_loaded(load, ms, ss, wall_clock_checks(ms, ss, sim, s))
 
 
+@pytest.mark.slow
 def test_ndof_master_killed_slave_holds_then_resynchronises_after_an_explicit_reset(procs, tmp_path,
                                                                                    ndof_compiled):
     port = free_port()
@@ -452,6 +456,7 @@ def test_ndof_master_killed_slave_holds_then_resynchronises_after_an_explicit_re
     assert after.sum() > 300
 
 
+@pytest.mark.slow
 def test_ndof_master_and_1dof_slave_refuse_each_other_at_the_hello(procs, tmp_path, ndof_compiled):
     """A scenario family mismatch, two processes: each says so in one line, exit code 2, at once."""
     port = free_port()

@@ -174,6 +174,7 @@ def test_a_restarted_peer_is_a_lost_link_until_reset(run):
 # filtered a_m)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("overrides", [EXACT_SENSORS,
                                        {**EXACT_SENSORS, "environment.m_e": 0.5, "sim.substeps": 2},
                                        IDEALISED])

@@ -114,6 +114,7 @@ def blocked_runs(tmp_path_factory):
     return dict(zip(commands, runs, strict=True)), tmp
 
 
+@pytest.mark.slow
 def test_core_commands_work_without_any_extra(blocked_runs):
     runs, tmp = blocked_runs
     for name in ("scenarios", "config contact", "config planar2-free", "describe planar2-free",

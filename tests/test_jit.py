@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import uwteleop
 
@@ -37,6 +38,7 @@ def test_compiled_equals_uncompiled():
 NDOF_SCRIPT = r"""
 import gc, json, sys
 import numpy as np
+import pytest
 from numba.core.runtime import rtsys
 from uwteleop import _jit
 from uwteleop.ndof import load_arm, rbd
@@ -74,6 +76,7 @@ def _ndof_run(tmp_path, **env):
     return json.loads(res.stdout)
 
 
+@pytest.mark.slow
 def test_refprune_patch_changes_no_result_and_leaks_nothing(tmp_path):
     """The reference-count patch (``_jit._mark_propagated_errors``) removes increments and decrements,
     never arithmetic: the arm's compiled dynamics (rnea, crba, forward dynamics, task kinematics: a

@@ -36,6 +36,7 @@ def test_analyze_dob(tmp_path):
     assert "tau_c = 0.01" in (out / "config.toml").read_text()
 
 
+@pytest.mark.slow
 def test_analyze_transparency_and_stability(tmp_path, capsys):
     out = tmp_path / "b"
     argv = ["analyze", "transparency", "--architecture", "four-channel", "position-force",

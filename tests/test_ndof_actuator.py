@@ -351,6 +351,7 @@ def test_presets_give_their_bandwidths():
                    "alpha3": [50.0] * 3, "alpha5": [50.0] * 5, "planar2": [20.0] * 2}
 
 
+@pytest.mark.slow
 def test_the_6d_bilateral_loop_carries_the_actuators_and_checks_their_bandwidth():
     """The 6-D (pose) bilateral loop runs first-order actuators (tests/test_ndof_pose_loop.py: the lag's
     exact map, the torque-source limit) with the same checks as the 3-axis loop: a bandwidth beyond

@@ -239,6 +239,7 @@ def test_unpowered_oberon_holds_its_load():
 
 
 # -- the compiled plant against the Pinocchio reference ----------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["oberon3-contact", "alpha3-current", "planar2-intermittent"])
 def test_compiled_plant_matches_the_reference_with_bristles_and_stops(name):
     """Accelerations and contact forces of plant.slave_accel (compiled) and Setup.slave_accel (Pinocchio)

@@ -212,6 +212,7 @@ def _run(name, **ov):
 BOUNDS = {"alpha5-free": (2e-5, 1e-3), "oberon7-free": (2e-4, 0.02)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(BOUNDS))
 def test_six_d_task_error_converges(name):
     """From a start off the command, with the nominal model the truth's, position and orientation

@@ -43,6 +43,7 @@ def _cli(capsys, *args) -> str:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra", [{}, {"environment.x_wall": 0.07}], ids=["file", "set-over-file"])
 def test_every_command_and_function_resolves_the_same_configuration(tmp_path, capsys, extra):
     path = tmp_path / "it.toml"

@@ -184,6 +184,7 @@ def test_resume_recomputes_only_the_missing_chunk(tmp_path, monkeypatch, mc_ds):
     xr.testing.assert_identical(load_study(out), first)
 
 
+@pytest.mark.slow
 def test_dask_workers_give_the_same_dataset(grid_ds):
     pytest.importorskip("distributed")
     ds = sweep("alpha3-contact", GRID, overrides=SHORT, chunk_size=1, log=[2], workers=2)
@@ -239,6 +240,7 @@ def test_chattering_is_the_one_definition():
     assert np.isnan(chattering(t, np.zeros_like(t), 0.2)[1])     # undefined ratio: NaN, never smooth
 
 
+@pytest.mark.slow
 def test_study_command_on_an_ndof_scenario(tmp_path):
     from uwteleop.cli import main
 
