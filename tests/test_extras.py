@@ -46,7 +46,7 @@ def test_all_is_the_union_of_the_extras_and_dev_adds_the_test_tools():
     assert extras["studies"] == {"xarray", "h5netcdf", "h5py", "pandas", "dask", "distributed", "tqdm"}
     union = set().union(*(extras[g] for g in groups))
     assert extras["all"] == union
-    assert extras["dev"] == union | {"pytest", "sympy", "mujoco", "selenium"}
+    assert extras["dev"] == union | {"pytest", "pytest-timeout", "sympy", "mujoco", "selenium"}
     # the error messages know every import an extra provides
     for g in groups:
         imports = {IMPORT_NAME.get(d, d) for d in extras[g]} - {"tqdm"}
@@ -114,6 +114,7 @@ def blocked_runs(tmp_path_factory):
     return dict(zip(commands, runs, strict=True)), tmp
 
 
+@pytest.mark.slow
 def test_core_commands_work_without_any_extra(blocked_runs):
     runs, tmp = blocked_runs
     for name in ("scenarios", "config contact", "config planar2-free", "describe planar2-free",
