@@ -251,3 +251,28 @@ def test_simulated_slave_plant_carries_the_lugre_bristles_as_the_simulator(name,
         sp2.z[:] = 0.0
         sp2.write(log["tau_s"][k])
     assert dev > 1e-3, dev                                 # measured 0.015-0.064 rad
+
+
+def test_the_slave_site_limits_the_reference_rates_as_the_simulator():
+    """The reference-rate governor (asmc.v_limit_scale, here at 5 % of planar2's ratings so that it
+    binds) in the slave site: the same torques as the simulator's, bit for bit, and its count of
+    rate-limited samples is the simulator's log's (sat_v)."""
+    from uwteleop.ndof.engine import simulate_config
+
+    traj = simulate_config(ndof.resolve("planar2-contact", None, {**IDEALISED, "sim.t_final": 0.3,
+                                                                   "asmc.v_limit_scale": 0.05}), model=MODEL)
+    S = Setup(traj.config, MODEL)
+    n = S.n
+    rows, u_prev = [], S.u_m0.copy()
+    for k in range(traj.t.size):
+        t = float(traj.t[k])
+        g = {name: np.array([traj[f"{name}_{i}"][k] for i in range(n)])
+             for name in ("q_m", "v_m", "f_h", "q_s", "v_s", "f_s", "u_m", "tau_s")}
+        a_m = S.master_accel(t, g["q_m"], g["v_m"], u_prev)[0]
+        rows.append(dict(t=t, a_m=a_m, **g))
+        u_prev = g["u_m"]
+    m, s = sites(traj.config)
+    _, TAU = replay(rows, m, s)
+    np.testing.assert_array_equal(TAU, np.array([r["tau_s"] for r in rows]))
+    bound = int(traj["sat_v"].sum())
+    assert bound > 10 and s.stats["rate_limited"] == bound
