@@ -3,6 +3,27 @@
 from __future__ import annotations
 
 
+_VOICE = {"cli": False}
+
+
+def cli_voice() -> bool:
+    """Whether the messages speak to a command-line user (``--force``) rather than a Python caller
+    (``force=True``): :func:`uwteleop.cli.main` says so while it runs a command."""
+    return _VOICE["cli"]
+
+
+def did_you_mean(word, choices) -> str:
+    """``" (did you mean 'x'?)"`` for the choices closest to a mistyped ``word`` (difflib), or ``""``."""
+    import difflib
+
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, [str(c) for c in choices], n=3, cutoff=0.6)
+    if not close:
+        return ""
+    return " (did you mean " + " or ".join(repr(c) for c in close) + "?)"
+
+
 class UwteleopError(Exception):
     """Base of every error this package raises on purpose (the CLI prints it in one line, exit 2)."""
 

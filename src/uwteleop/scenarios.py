@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .config.kinds import register_config_kind
-from .errors import ConfigError
+from .errors import ConfigError, did_you_mean
 from .system import Config
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario"]
@@ -86,7 +86,8 @@ def get_scenario(name) -> Scenario:
     if isinstance(name, Scenario):
         return name
     if not isinstance(name, str) or name not in SCENARIOS:
-        raise ConfigError(f"unknown scenario {name!r}; known: {', '.join(SCENARIOS)}")
+        raise ConfigError(f"unknown scenario {name!r}{did_you_mean(name, SCENARIOS)}; known: "
+                          f"{', '.join(SCENARIOS)}")
     return SCENARIOS[name]
 
 
@@ -139,4 +140,4 @@ def find_family(name: str):
         if name in fam.scenarios:
             return fam
     known = [n for fam in fams for n in fam.scenarios]
-    raise ConfigError(f"unknown scenario {name!r}; known: {', '.join(known)}")
+    raise ConfigError(f"unknown scenario {name!r}{did_you_mean(name, known)}; known: {', '.join(known)}")

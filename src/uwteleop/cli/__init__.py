@@ -8,7 +8,9 @@ writes what it computed, prints where it diverged and exits with code 1, as does
 with the verdict "unstable" (a growing or sustained oscillation, :mod:`uwteleop.analysis.verdict`).
 Ctrl-C (SIGINT) and SIGTERM
 stop the command cleanly: what was finished stays (a study keeps its chunks for ``--resume``), one line
-says so, and the exit code is 130 or 143.  No command prints a traceback: an error this package did
+says so, and the exit code is 130 or 143.  A closed stdout (``uwteleop config free | head -1``) ends the
+command quietly with 141 = 128 + SIGPIPE, as a shell reports for a program SIGPIPE ended (not 2: it is
+no bad input).  No command prints a traceback: an error this package did
 not foresee is one line ``error: internal error ...`` with exit code 3 (``UWTELEOP_DEBUG=1`` shows the
 traceback).  Every output folder is held with a lock and a manifest for the command's life
 (:func:`uwteleop.io.files.output_scope`).
@@ -20,6 +22,7 @@ import argparse
 import contextlib
 import importlib
 import os
+import re
 import signal
 import sys
 import threading
@@ -27,7 +30,7 @@ import warnings
 
 from .._version import __version__
 from .._extras import from_import_error
-from ..errors import Interrupted, UwteleopError
+from ..errors import _VOICE, Interrupted, UwteleopError
 from ..io.files import output_scope
 from .run import add_commands
 
@@ -54,7 +57,17 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its usage errors in one line (``error: uwteleop run: ...``), exit code 2."""
 
     def error(self, message):
-        self.exit(2, f"error: {self.prog}: {' '.join(str(message).split())}\n")
+        message = " ".join(str(message).split())
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if m:                                    # a typo of a command or a choice: the nearest ones
+            from ..errors import did_you_mean
+
+            choices = re.findall(r"'([^']*)'", m.group(2))
+            hint = did_you_mean(m.group(1), choices)
+            if hint:
+                head = message[:m.start(2) - len("(choose from ")].rstrip()
+                message = f"{head}{hint}; choose from {m.group(2)}"
+        self.exit(2, f"error: {self.prog}: {message}\n")
 
 
 def build_parser(argv: list[str]) -> argparse.ArgumentParser:
@@ -145,10 +158,37 @@ def _run(argv: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code: 0, 1 (a run
     diverged or is unstable, a study's chunks failed), 2 (bad input, a refused folder or size), 3 (internal
-    error),
-    130 / 143 (SIGINT / SIGTERM)."""
+    error), 130 / 143 (SIGINT / SIGTERM), 141 (stdout's reader went away: a closed pipe, quietly)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     warnings.showwarning = _one_line_warnings
+    voice = _VOICE["cli"]
+    _VOICE["cli"] = True            # messages name options as flags (--force), not keywords
+    try:
+        code = _main(argv)
+        sys.stdout.flush()          # a reader that went away shows here, not at interpreter exit
+        return code
+    except BrokenPipeError:
+        return _stdout_closed()
+    finally:
+        _VOICE["cli"] = voice
+
+
+SIGPIPE_EXIT = 128 + 13
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away (``uwteleop config free | head -1``): not bad input.  As
+    Python's documentation advises (signal module, "Note on SIGPIPE"), stdout is pointed at
+    /dev/null so that the interpreter's last flush cannot fail again, and the command ends quietly
+    with 141 = 128 + SIGPIPE, the code a shell reports for a program that SIGPIPE ended."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    return SIGPIPE_EXIT
+
+
+def _main(argv: list[str]) -> int:
     signum = None
     try:
         with _signals():
@@ -176,10 +216,12 @@ def main(argv: list[str] | None = None) -> int:
               "(sim.t_final, sim.substeps, fewer runs) or lower --max-memory so that it is refused "
               "before it starts", file=sys.stderr)
         return 2
+    except BrokenPipeError as exc:
+        if _stdout_broken():
+            return _stdout_closed()
+        return _cannot_write(exc)
     except OSError as exc:                      # a file that cannot be written: disk full, permissions
-        where = f" {exc.filename!r}" if exc.filename else ""
-        print(f"error: cannot write{where}: {_one_line(exc.strerror or exc)}", file=sys.stderr)
-        return 2
+        return _cannot_write(exc)
     except SystemExit as exc:                   # argparse: --help, --version, a usage error (one line)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     except Exception as exc:  # noqa: BLE001 - the promise: no traceback, one line
@@ -188,6 +230,25 @@ def main(argv: list[str] | None = None) -> int:
     print(f"error: interrupted by {name}; the files already finished are kept (a study continues from "
           "its chunks with --resume)", file=sys.stderr)
     return 128 + int(signum)
+
+
+def _cannot_write(exc: OSError) -> int:
+    where = f" {exc.filename!r}" if exc.filename else ""
+    print(f"error: cannot write{where}: {_one_line(exc.strerror or exc)}", file=sys.stderr)
+    return 2
+
+
+def _stdout_broken() -> bool:
+    """Whether stdout's reader is gone (the BrokenPipeError was stdout's, not a socket's): a pipe
+    whose reader closed polls as an error for writing."""
+    import select
+
+    try:
+        p = select.poll()
+        p.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in p.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _internal(exc: BaseException) -> int:

@@ -15,7 +15,7 @@ from typing import Any
 
 import tomli_w
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 
 __all__ = ["ConfigBase", "read_toml", "split_key", "parse_assignment", "check_timing"]
 
@@ -81,12 +81,14 @@ def split_key(key: str, sections: dict) -> tuple[str, str]:
     section, name = _split_form(key)
     if section not in sections:
         raise ConfigError(
-            f"key {key!r}: unknown section {section!r}; allowed: " + ", ".join(sections)
+            f"key {key!r}: unknown section {section!r}{did_you_mean(section, sections)}; allowed: "
+            + ", ".join(sections)
         )
     names = {f.name for f in dataclasses.fields(sections[section])}
     if name not in names:
         raise ConfigError(
-            f"unknown key {section}.{name}; allowed keys in [{section}]: " + ", ".join(sorted(names))
+            f"unknown key {section}.{name}{did_you_mean(name, names)}; allowed keys in [{section}]: "
+            + ", ".join(sorted(names))
         )
     return section, name
 
@@ -135,7 +137,8 @@ class ConfigBase:
         for name, keys in d.items():
             if name not in cls.SECTIONS:
                 raise ConfigError(
-                    f"unknown section [{name}]; allowed: " + ", ".join(f"[{s}]" for s in cls.SECTIONS)
+                    f"unknown section [{name}]{did_you_mean(name, cls.SECTIONS)}; allowed: "
+                    + ", ".join(f"[{s}]" for s in cls.SECTIONS)
                 )
             if not isinstance(keys, dict):
                 raise ConfigError(f"[{name}] must be a table of keys, got {keys!r}")
@@ -153,8 +156,13 @@ class ConfigBase:
 
     @classmethod
     def from_toml(cls, path: str | Path, base=None):
-        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults)."""
-        return (base or cls()).merged(read_toml(path, "config file"))
+        """Read a TOML file; keys it does not set keep their value in ``base`` (default: defaults).
+        An error in the file's content names the file."""
+        data = read_toml(path, "config file")
+        try:
+            return (base or cls()).merged(data)
+        except ConfigError as exc:
+            raise ConfigError(f"config file {str(path)!r}: {exc}") from None
 
     def merged(self, d: dict):
         """A copy with the sections/keys of the nested dict ``d`` replaced."""

@@ -16,7 +16,7 @@ from dataclasses import field
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, did_you_mean
 
 __all__ = ["P", "Section"]
 
@@ -159,8 +159,8 @@ class Section:
         for k in d:
             if k not in names:
                 raise ConfigError(
-                    f"unknown key {cls.SECTION}.{k}; allowed keys in [{cls.SECTION}]: "
-                    + ", ".join(sorted(names))
+                    f"unknown key {cls.SECTION}.{k}{did_you_mean(k, names)}; allowed keys in "
+                    f"[{cls.SECTION}]: " + ", ".join(sorted(names))
                 )
         return cls(**d)
 
