@@ -366,7 +366,7 @@ CASES += [
          setup=_chain(_earlier_run, _write("prev/notes.txt", "mine")),
          post=_post_user_file_intact("prev/notes.txt", "mine")),
     Case("force-symlink-to-users-file", ["run", "free", "--out", "u", "--force", *TINY],
-         match="'trajectory.csv', which uwteleop did not write",
+         match="'trajectory.csv' is a symbolic link; uwteleop does not follow links",
          setup=_chain(_write("mine.csv", "a,b\n"), lambda tmp: (tmp / "u").mkdir(),
                       lambda tmp: os.symlink(tmp / "mine.csv", tmp / "u" / "trajectory.csv")),
          post=_post_user_file_intact("mine.csv", "a,b\n")),

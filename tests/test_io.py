@@ -20,10 +20,10 @@ def test_out_dir_policy(tmp_path):
     assert out.is_dir()
     assert prepare_out_dir(out) == out                            # an empty folder is fine
     (out / "earlier.txt").write_text("x")
-    with pytest.raises(ConfigError, match=r"--out '.*b': not empty.*--force") as err:
-        prepare_out_dir(out)
-    assert "--resume" not in str(err.value)                       # only a study can resume
-    with pytest.raises(ConfigError, match="--resume"):
+    with pytest.raises(ConfigError, match=r"--out '.*b': not empty.*pass force=True") as err:
+        prepare_out_dir(out)                                      # a Python caller: the keyword
+    assert "resume" not in str(err.value)                         # only a study can resume
+    with pytest.raises(ConfigError, match="resume=True"):
         prepare_out_dir(out, resumable=True, label="output folder")
     assert prepare_out_dir(out, force=True) == out
     assert prepare_out_dir(out, resume=True) == out

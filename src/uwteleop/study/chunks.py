@@ -20,7 +20,7 @@ import numpy as np
 from ..config.kinds import config_class
 from ..errors import ConfigError
 from ..config.base import read_limited
-from ..io.files import _folder_of, atomic_write_bytes, file_sha256, make_dir, prepare_out_dir
+from ..io.files import _folder_of, atomic_write_bytes, make_dir, prepare_out_dir, read_in_folder
 from .keys import config_for
 from .members import run_members
 
@@ -127,10 +127,11 @@ def check_chunk(path: Path, fingerprint: str, task: dict) -> tuple[dict | None, 
         entry = folder.files.get(folder.rel(Path(path)))
         if entry is None:
             return None, "not written by this tool (not in the folder's manifest)"
-        if file_sha256(path) != entry["sha256"]:
+        if folder.sha256(folder.rel(Path(path))) != entry["sha256"]:    # no link followed
             return None, "changed since it was written (its hash differs from the manifest's)"
     try:
-        data = read_limited(path, "chunk", 1 << 40, error=ValueError)
+        data = (read_in_folder(path, "chunk", 1 << 40)[0] if folder is not None
+                else read_limited(path, "chunk", 1 << 40, error=ValueError))
         if not data:
             return None, "empty"
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
