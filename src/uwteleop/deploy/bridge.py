@@ -660,6 +660,9 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
     metrics["simulated"] = _simulated(fam, duration)
+    from ..provenance import versions
+
+    metrics["versions"] = versions()
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
 
 

@@ -5,7 +5,8 @@
     trajectory.csv    every logged signal, a header row, 10 significant digits
     trajectory.npz    the same without loss, with parameters, settings and metrics (Trajectory.load)
     metrics.json      the run's metrics, its scenario and settings: strict JSON (RFC 8259), a metric
-                      that is not a finite number is null and ``non_finite`` says why
+                      that is not a finite number is null and ``non_finite`` says why; ``versions``:
+                      the libraries and the CPU that made it (:func:`uwteleop.provenance.versions`)
     <figure>.png      the family's figures (1-DOF: positions_forces, details)
 """
 
@@ -62,14 +63,37 @@ def strict_json(obj, doc: dict | None = None, where: str = "", reasons: dict | N
     return obj
 
 
-def metrics_document(traj) -> dict:
+def portable_path(value: str, folder: Path | None = None) -> str:
+    """An absolute path as ``metrics.json`` stores it: a file of the package (an arm preset) as
+    ``uwteleop/<path inside the package>``, any other relative to ``folder`` (the run's folder), so a
+    folder copied to another machine says nothing about this one's layout and still resolves."""
+    import os
+
+    import uwteleop
+
+    pkg = Path(os.path.dirname(os.path.abspath(uwteleop.__file__)))
+    p = Path(os.path.abspath(value))
+    if p == pkg or pkg in p.parents:
+        return str(Path("uwteleop") / p.relative_to(pkg))
+    return os.path.relpath(p, os.path.abspath(folder)) if folder is not None else value
+
+
+def metrics_document(traj, folder: Path | None = None) -> dict:
     """The content of ``metrics.json``: the metrics, scenario and settings as strict JSON, with
-    ``non_finite`` = {metric: reason} for every metric written as null."""
-    doc = dict(traj.metrics, scenario=traj.settings.get("scenario"), settings=traj.settings)
+    ``non_finite`` = {metric: reason} for every metric written as null, paths relative
+    (:func:`portable_path`, ``folder``: the run's folder) and ``versions``."""
+    import os
+
+    settings = {k: (portable_path(v, folder) if isinstance(v, str) and os.path.isabs(v) else v)
+                for k, v in traj.settings.items()}
+    doc = dict(traj.metrics, scenario=traj.settings.get("scenario"), settings=settings)
     ctx = dict(settings=traj.settings, params=traj.params, diverged=traj.diverged)
     reasons: dict = {}
     out = strict_json(doc, ctx, "", reasons)
     out["non_finite"] = reasons
+    from ..provenance import versions
+
+    out["versions"] = versions()
     return out
 
 
@@ -81,6 +105,6 @@ def write_run(out: Path, traj, cfg, family) -> None:
     atomic_write_text(out / "trajectory.csv", traj.to_csv_text())
     traj.save(out / "trajectory.npz")
     atomic_write_text(out / "metrics.json",
-                      json.dumps(metrics_document(traj), indent=2, allow_nan=False) + "\n")
+                      json.dumps(metrics_document(traj, out), indent=2, allow_nan=False) + "\n")
     for name, fig in family.figures(traj).items():
         save_figure(out / f"{name}.png", fig)

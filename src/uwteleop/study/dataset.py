@@ -13,6 +13,7 @@ import numpy as np
 from ..engine import log as L
 from .._version import __version__
 from ..errors import ConfigError
+from ..provenance import versions
 from ..io.files import atomic_write_bytes
 from .._extras import require
 from ..config.kinds import config_class
@@ -92,6 +93,8 @@ def merge_chunks(spec: StudySpec, chunks: list[dict], chatter_threshold: float):
         n_runs=spec.n_runs, seed=-1 if spec.seed is None else spec.seed,
         parameters=json.dumps(list(spec.params)), metric_names=json.dumps(metric_names),
         chatter_threshold=float(chatter_threshold), uwteleop_version=__version__,
+        # the process that merged the chunks (a remote cluster's workers are not asked)
+        versions=json.dumps(versions()),
         stability_codes="0 smooth, 1 chatters (chattering_ratio > chatter_threshold), 2 diverges, "
                         "3 unknown (chattering_ratio undefined)",
         verdict_codes=VERDICT_CODES_TEXT,
@@ -121,8 +124,10 @@ def save_study(ds, path) -> Path:
     return path
 
 
-def load_study(path):
-    """Read a study saved by :func:`save_study` (or by ``out=``) into memory."""
+def load_study(path, _source=None):
+    """Read a study saved by :func:`save_study` (or by ``out=``) into memory.  ``_source``: its bytes
+    as a binary file object, read already by the folder rules (``uwteleop report``); errors name
+    ``path``."""
     require("studies", "uwteleop.study.load_study")
     import xarray as xr
 
@@ -132,18 +137,19 @@ def load_study(path):
     from ..errors import DataFileError
 
     path = Path(path)
-    if path.is_dir():
-        path = path / "study.nc"
+    if _source is None:
+        if path.is_dir():
+            path = path / "study.nc"
+        try:
+            st = os.stat(path)
+        except OSError as exc:
+            raise DataFileError(path, exc.strerror or str(exc)) from None
+        if not stat.S_ISREG(st.st_mode):
+            raise DataFileError(path, "not a regular file")
+        if st.st_size == 0:
+            raise DataFileError(path, "the file is empty")
     try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise DataFileError(path, exc.strerror or str(exc)) from None
-    if not stat.S_ISREG(st.st_mode):
-        raise DataFileError(path, "not a regular file")
-    if st.st_size == 0:
-        raise DataFileError(path, "the file is empty")
-    try:
-        with xr.open_dataset(path, engine="h5netcdf") as ds:
+        with xr.open_dataset(path if _source is None else _source, engine="h5netcdf") as ds:
             ds = ds.load()
     except Exception as exc:  # noqa: BLE001 - h5py/xarray raise many types for a bad file
         first = str(exc).splitlines()[0] if str(exc) else ""
