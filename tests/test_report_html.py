@@ -115,7 +115,7 @@ def test_run_report_has_metrics_config_plots_and_is_self_contained(run_dir, caps
     metrics = json.loads((run_dir / "metrics.json").read_text())
     rows = {r[0][1]: r[1] for r in page.tables["metrics"][1:]}
     for key, value in metrics.items():
-        if key in ("settings", "scenario"):
+        if key in ("settings", "scenario", "versions"):       # versions: their own table
             continue
         exact, shown = rows[key]
         assert _same(json.loads(exact), value), key
@@ -134,11 +134,19 @@ def test_run_report_has_metrics_config_plots_and_is_self_contained(run_dir, caps
     # the versions, recorded and of this environment
     import numba
 
+    import platform
+
+    import scipy
+
+    from uwteleop.provenance import cpu_model
+
     vrows = {r[0][1]: (r[1][1], r[2][1]) for r in page.tables["versions"][1:]}
     assert vrows["uwteleop"][0] == metrics["settings"]["version"]
-    assert vrows["numpy"][1] == np.__version__
-    assert vrows["numba"][1] == numba.__version__
-    assert {"python"} <= set(vrows)
+    for name, version in (("numpy", np.__version__), ("numba", numba.__version__),
+                          ("scipy", scipy.__version__), ("python", platform.python_version()),
+                          ("cpu", cpu_model()), ("machine", platform.machine())):
+        assert vrows[name] == (version, version), name          # recorded by the run, and here
+    assert metrics["versions"]["numpy"] == np.__version__ and metrics["versions"]["cpu"] == cpu_model()
 
     # the plots carry the run's samples (float32)
     traj = Trajectory.load(run_dir / "trajectory.npz")
@@ -223,3 +231,57 @@ def test_without_bokeh_report_and_app_name_the_app_extra(run_dir, monkeypatch, c
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "[app] extra" in err and "install it with:" in err, err
+
+
+@pytest.fixture(scope="module")
+def reproduce_dirs(tmp_path_factory):
+    """``uwteleop reproduce`` and ``reproduce --channel tether`` folders of short runs."""
+    root = tmp_path_factory.mktemp("rp")
+    tiny = ["--set", "sim.t_final=0.3", "--set", "sim.t_transient=0.1"]
+    assert main(["reproduce", "--out", str(root / "rp"), *tiny]) == 0
+    assert main(["reproduce", "--channel", "tether", "--out", str(root / "rc"), *tiny]) == 0
+    return root / "rp", root / "rc"
+
+
+def _side_by_side_holds_each_run(text, page, folder, table, group, names):
+    """The table ``table`` has one column per run of ``names`` holding that run's metrics.json exactly,
+    and the plots carry each run's samples."""
+    rows = page.tables[table]
+    assert [c[1] for c in rows[0]] == ["metric", *names, "unit"]
+    body = {r[0][1]: r for r in rows[1:]}
+    for j, name in enumerate(names, start=1):
+        metrics = json.loads((folder / name / "metrics.json").read_text())
+        for key in ("rms_pos_error", "max_force_error", "peak_tau_s", "verdict"):
+            assert _same(json.loads(body[key][j][0]), metrics[key]), (name, key)
+        traj = Trajectory.load(folder / name / "trajectory.npz")
+        for sig in ("t", "x_s", "f_s"):
+            np.testing.assert_array_equal(_column(text, f"timeseries:{group}:{name}", sig),
+                                          np.asarray(traj[sig], dtype=np.float32))
+
+
+def test_reproduce_report_shows_the_three_scenarios_side_by_side(reproduce_dirs, capsys):
+    rp, _ = reproduce_dirs
+    assert main(["report", str(rp)]) == 0
+    page, text = _parse(rp / "report.html")
+    assert page.external == []
+    _side_by_side_holds_each_run(text, page, rp, "metrics", "0", ["free", "contact", "intermittent"])
+    # the positions panel of each scenario, in one row on one value axis
+    doc = json.loads(re.search(r"const docs_json = '(.*?)';\n", text, re.S).group(1))
+    names = re.findall(r'"name":"(side:0:[^"]+)"', json.dumps(doc, separators=(",", ":")))
+    for scen in ("free", "contact", "intermittent"):
+        assert any(n.startswith(f"side:0:{scen}:Positions") for n in names), scen
+    # versions recorded by the runs (all three the same)
+    vrows = {r[0][1]: r[1][1] for r in page.tables["versions"][1:]}
+    assert vrows["numpy"] == np.__version__ and vrows["cpu"] != "not recorded"
+    assert "recorded with the results (all 3 runs)" in page.tables["versions"][0][1][1]
+
+
+def test_channel_report_shows_raw_wave_tdpa_side_by_side(reproduce_dirs):
+    _, rc = reproduce_dirs
+    assert main(["report", str(rc)]) == 0
+    page, text = _parse(rc / "report.html")
+    assert page.external == []
+    for g, scen in enumerate(("free", "contact", "intermittent")):
+        _side_by_side_holds_each_run(text, page, rc, f"metrics-{g}", str(g),
+                                     [f"{scen}-none", f"{scen}-wave", f"{scen}-tdpa"])
+    assert "E_channel" in text and "min_E_channel" in {r[0][1] for r in page.tables["metrics-1"][1:]}

@@ -14,7 +14,19 @@ Inputs, by what the folder holds:
 
 - a run (``uwteleop run``): ``trajectory.npz`` (required), ``metrics.json``, ``config.toml``;
 - a study (``uwteleop sweep`` / ``montecarlo``): ``study.nc`` (required, needs the ``[studies]`` extra),
-  ``summary.md``.
+  ``summary.md``;
+- the paper's three runs (``uwteleop reproduce``: ``free/``, ``contact/``, ``intermittent/``): their
+  metrics and plots side by side, one column per scenario;
+- the paper's runs over a link (``uwteleop reproduce --channel``: ``free-none/``, ``free-wave/``, ...):
+  for each scenario, raw, wave variables and TDPA side by side.
+
+The folder rules are every command's (:mod:`uwteleop.io.files`): the folder is locked while the report
+reads it; ``DIR/report.html`` is written through its manifest, so a file there that uwteleop did not
+write (or that was changed since) is replaced only with ``--force``, as is an existing ``--out`` file
+elsewhere; nothing is read through a symbolic link; each file read has a size cap (``summary.md``
+beyond 1 MiB is shown truncated, with a note; a larger ``metrics.json`` or ``config.toml`` than 16 MiB,
+``trajectory.npz`` than 1 GiB or ``study.nc`` than 2 GiB is refused) and a byte that is not UTF-8 in a
+text file is one line naming the file and the offset.
 
 Plots carry the samples as float32 (half the size; 7 significant digits, far below a pixel); the
 tables carry the values exactly as stored.
@@ -22,21 +34,29 @@ tables carry the values exactly as stored.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import html
 import json
 import math
-import platform
+import os
 import re
+import stat
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, DataFileError
 
-__all__ = ["run_report_html", "study_report_html", "report_html", "write_report", "timeseries_figures",
-           "PANELS", "metric_units", "versions_here", "add_subcommand"]
+__all__ = ["run_report_html", "study_report_html", "side_by_side_report_html", "report_html", "write_report",
+           "timeseries_figures", "PANELS", "metric_units", "versions_here", "add_subcommand"]
+
+# what a report reads, at most (bytes)
+MAX_TEXT_BYTES = 16 << 20          # metrics.json, config.toml: refused beyond
+MAX_SUMMARY_BYTES = 1 << 20        # summary.md, metrics.md: the first MiB is shown, with a note
+MAX_NPZ_BYTES = 1 << 30            # trajectory.npz: refused beyond
+MAX_STUDY_BYTES = 2 << 30          # study.nc: refused beyond
 
 # Panels of a run's time series: (title, y label 1-DOF, y label n-DOF, signal base names).  A base
 # name matches the signal itself and its per-axis columns (``x_m`` matches ``x_m``, ``x_m_0``,
@@ -102,43 +122,37 @@ pre { background: #f6f6f6; padding: 0.8em; overflow-x: auto; font-size: 0.85em; 
 # Versions
 # --------------------------------------------------------------------------------------------------
 def versions_here() -> dict:
-    """Versions of the software in this process: uwteleop, numpy, numba, python, bokeh."""
-    import numba
+    """Versions of the software in this process and its CPU (:func:`uwteleop.provenance.versions`)."""
+    from .provenance import versions
 
-    from ._version import __version__
-
-    out = {"uwteleop": __version__, "numpy": np.__version__, "numba": numba.__version__,
-           "python": platform.python_version()}
-    try:
-        import bokeh
-
-        out["bokeh"] = bokeh.__version__
-    except ImportError:
-        pass
-    return out
+    return versions()
 
 
-def _recorded_versions(settings: dict) -> dict:
-    """The versions a run or study recorded itself (``version`` = uwteleop's; a ``versions`` table or
-    ``numpy``/``numba``/``python`` keys if the writer stored them)."""
+def _recorded_versions(settings: dict, metrics: dict | None = None) -> dict:
+    """The versions a run recorded itself: ``metrics.json``'s ``versions`` (libraries and CPU), else
+    ``settings["version"]`` (uwteleop's; runs written before versions were recorded)."""
     rec = {}
     if "version" in settings:
         rec["uwteleop"] = settings["version"]
     if isinstance(settings.get("versions"), dict):
         rec.update(settings["versions"])
-    for k in ("uwteleop", "numpy", "numba", "python", "bokeh"):
-        if isinstance(settings.get(k), str):
-            rec[k] = settings[k]
+    if metrics is not None and isinstance(metrics.get("versions"), dict):
+        rec.update({str(k): str(v) for k, v in metrics["versions"].items()})
     return rec
 
 
-def _versions_html(recorded: dict) -> str:
+def _versions_html(recorded: dict | list) -> str:
+    """The versions table: one column per recorded set (``[(title, dict)]``, or one dict: "recorded
+    with the results"), then this process's."""
     here = versions_here()
-    names = list(dict.fromkeys([*recorded, *here]))
+    sets = [("recorded with the results", recorded)] if isinstance(recorded, dict) else list(recorded)
+    names = list(dict.fromkeys([*(n for _, r in sets for n in r), *here]))
     rows = "".join(
-        f"<tr><td>{html.escape(n)}</td><td>{html.escape(str(recorded.get(n, 'not recorded')))}</td>"
-        f"<td>{html.escape(str(here.get(n, '-')))}</td></tr>" for n in names)
-    return ("<table class='uw' id='versions'><tr><th>package</th><th>recorded with the results</th>"
+        f"<tr><td>{html.escape(n)}</td>"
+        + "".join(f"<td>{html.escape(str(r.get(n, 'not recorded')))}</td>" for _, r in sets)
+        + f"<td>{html.escape(str(here.get(n, '-')))}</td></tr>" for n in names)
+    heads = "".join(f"<th>{html.escape(t)}</th>" for t, _ in sets)
+    return (f"<table class='uw' id='versions'><tr><th>package / machine</th>{heads}"
             f"<th>this report was written with</th></tr>{rows}</table>")
 
 
@@ -168,7 +182,7 @@ def _metrics_html(metrics: dict, ndof: bool = False) -> str:
     units = metric_units(ndof)
     rows = "".join(
         f"<tr><td>{html.escape(k)}</td>{_cell(v)}<td>{html.escape(units.get(k, ''))}</td></tr>"
-        for k, v in metrics.items() if k not in ("settings", "scenario"))
+        for k, v in metrics.items() if k not in ("settings", "scenario", "versions"))
     return ("<table class='uw' id='metrics'><tr><th>metric</th><th>value</th><th>unit</th></tr>"
             f"{rows}</table>")
 
@@ -298,29 +312,57 @@ def _page(title: str, body_html: list, plots) -> str:
             f"{parts}\n{script}\n</body>\n</html>\n")
 
 
-def run_report_html(folder: Path) -> str:
-    """The HTML report of a run folder (``trajectory.npz``, ``metrics.json``, ``config.toml``)."""
-    from bokeh.layouts import column
-    from bokeh.models import ColumnDataSource, Range1d
+def _read_text(path: Path, what: str, limit: int, truncate: bool = False) -> tuple[str, str]:
+    """The UTF-8 text of ``path`` inside the held folder (no link followed, at most ``limit`` bytes:
+    refused beyond, or with ``truncate`` cut there); returns ``(text, note)``, ``note`` saying what was
+    cut.  A byte that is not UTF-8: DataFileError naming the file and the offset."""
+    import codecs
 
+    from .io.files import read_in_folder
+
+    data, size = read_in_folder(path, what, limit, truncate=truncate)
+    note = ""
+    try:
+        if size > len(data):               # truncated: an incomplete last character is dropped
+            text = codecs.getincrementaldecoder("utf-8")().decode(data, final=False)
+            note = (f"{what} is {size / 2**20:.1f} MiB; its first {limit / 2**20:g} MiB are shown "
+                    "(the whole file is in the folder)")
+        else:
+            text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataFileError(path, f"{what} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                                  f"{exc.start})") from None
+    return text, note
+
+
+def _load_run(folder: Path) -> dict:
+    """A run folder's trajectory, metrics, configuration (parsed and as text) and settings, read by
+    the folder rules (:func:`_read_text`, :func:`uwteleop.io.files.read_in_folder`)."""
+    import io
+
+    from .io.files import _folder_of, read_in_folder
     from .io.trajectory import Trajectory
 
     folder = Path(folder)
-    try:
-        traj = Trajectory.load(folder / "trajectory.npz")
-    except (OSError, ValueError, KeyError) as exc:
-        raise ConfigError(f"report {str(folder)!r}: cannot read trajectory.npz: {exc}") from None
+    held = _folder_of(folder)
+
+    def present(name):
+        return held.lstat(held.rel(folder / name)) is not None
+
+    data, _ = read_in_folder(folder / "trajectory.npz", "trajectory.npz", MAX_NPZ_BYTES)
+    traj = Trajectory._from_npz(io.BytesIO(data), folder / "trajectory.npz")
+    del data
     metrics = dict(traj.metrics)
-    mpath = folder / "metrics.json"
-    if mpath.is_file():
+    if present("metrics.json"):
+        text, _ = _read_text(folder / "metrics.json", "metrics.json", MAX_TEXT_BYTES)
         try:
-            metrics = json.loads(mpath.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"report {str(folder)!r}: cannot read metrics.json: {exc}") from None
-    toml_text = None
-    cpath = folder / "config.toml"
-    if cpath.is_file():
-        toml_text = cpath.read_text(encoding="utf-8")
+            metrics = json.loads(text)
+        except ValueError as exc:
+            raise DataFileError(folder / "metrics.json", f"not valid JSON ({exc})") from None
+        if not isinstance(metrics, dict):
+            raise DataFileError(folder / "metrics.json", "not a JSON table")
+    if present("config.toml"):
+        toml_text, _ = _read_text(folder / "config.toml", "config.toml", MAX_TEXT_BYTES)
         try:
             params = tomllib.loads(toml_text)
         except tomllib.TOMLDecodeError as exc:
@@ -330,7 +372,20 @@ def run_report_html(folder: Path) -> str:
 
         params = traj.params
         toml_text = tomli_w.dumps(params)
-    settings = traj.settings
+    return dict(traj=traj, metrics=metrics, params=params, toml_text=toml_text, settings=traj.settings)
+
+
+def run_report_html(folder: Path) -> str:
+    """The HTML report of a run folder (``trajectory.npz``, ``metrics.json``, ``config.toml``); the
+    folder is held (locked) by the caller (:func:`write_report`) or here."""
+    from bokeh.layouts import column
+    from bokeh.models import ColumnDataSource, Range1d
+
+    folder = Path(folder)
+    with _holding(folder):
+        run = _load_run(folder)
+    traj, metrics, params, toml_text, settings = (run[k] for k in ("traj", "metrics", "params",
+                                                                   "toml_text", "settings"))
     scenario = settings.get("scenario", folder.name)
 
     t = np.asarray(traj.t)
@@ -355,7 +410,7 @@ def run_report_html(folder: Path) -> str:
         f"<details><summary>config.toml</summary><pre id='config-toml'>{html.escape(toml_text)}</pre>"
         "</details>",
         "<h2>Run settings</h2>" + _settings_html(settings),
-        "<h2>Versions</h2>" + _versions_html(_recorded_versions(settings)),
+        "<h2>Versions</h2>" + _versions_html(_recorded_versions(settings, metrics)),
     ]
     return _page(f"uwteleop run {scenario}", body, column(*figs))
 
@@ -423,6 +478,28 @@ def _study_figures(ds):
     return column(*rows)
 
 
+def _study_versions(attrs: dict) -> dict:
+    rec = {"uwteleop": attrs["uwteleop_version"]} if "uwteleop_version" in attrs else {}
+    try:
+        doc = json.loads(attrs.get("versions", "{}"))
+    except (TypeError, ValueError):
+        doc = {}
+    if isinstance(doc, dict):
+        rec.update({str(k): str(v) for k, v in doc.items()})
+    return rec
+
+
+def _text_details(folder: Path, name: str, held) -> str:
+    """A text file of the folder (``summary.md``, ``metrics.md``) in a ``<details>`` block, by the
+    folder rules (its first MiB, with a note if cut); empty if the folder has none."""
+    if held is None or held.lstat(held.rel(folder / name)) is None:
+        return ""
+    text, note = _read_text(folder / name, name, MAX_SUMMARY_BYTES, truncate=True)
+    note_html = f"<p class='note' id='{html.escape(name)}-note'>{html.escape(note)}</p>" if note else ""
+    return (f"<details><summary>{html.escape(name)}</summary>{note_html}<pre>{html.escape(text)}</pre>"
+            "</details>")
+
+
 def study_report_html(folder: Path) -> str:
     """The HTML report of a study folder (``study.nc``; ``summary.md`` if present)."""
     from .study.figures import HEADLINE_METRICS
@@ -431,10 +508,19 @@ def study_report_html(folder: Path) -> str:
     from ._extras import require
 
     require("studies", "uwteleop report of a study")
+    import io
+
+    from .io.files import _folder_of, read_in_folder
     from .study import load_study
 
-    ds = load_study(folder / "study.nc")
-    attrs = dict(ds.attrs)
+    with _holding(folder):
+        data, _ = read_in_folder(folder / "study.nc", "study.nc", MAX_STUDY_BYTES)
+        if not data:
+            raise DataFileError(folder / "study.nc", "the file is empty")
+        ds = load_study(folder / "study.nc", _source=io.BytesIO(data))
+        del data
+        attrs = dict(ds.attrs)
+        md_html = _text_details(folder, "summary.md", _folder_of(folder))
     n = int(ds.sizes["run"])
     summary = [f"<p id='counts'>{n} runs: {int((ds['stability'] == 0).sum())} smooth, "
                f"{int((ds['stability'] == 1).sum())} chatter (chattering_ratio above "
@@ -452,9 +538,6 @@ def study_report_html(folder: Path) -> str:
             summary.append(f"<tr><td>{m}</td><td>{metric_units().get(m, '-')}</td>"
                            + "".join(_cell(float(x)) for x in (*q, v.max())) + "</tr>")
     summary.append("</table>")
-    md = folder / "summary.md"
-    md_html = (f"<details><summary>summary.md</summary><pre>{html.escape(md.read_text('utf-8'))}</pre>"
-               "</details>") if md.is_file() else ""
     base = attrs.get("base_config", "")
     try:
         params = tomllib.loads(base)
@@ -465,7 +548,7 @@ def study_report_html(folder: Path) -> str:
     spec_rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(json.dumps(v))}</td>"
                         f"<td>{html.escape(ds[k].attrs.get('units', '') if k in ds else '')}</td></tr>"
                         for k, v in spec.items())
-    other_attrs = {k: v for k, v in attrs.items() if k not in ("base_config", spec_key)}
+    other_attrs = {k: v for k, v in attrs.items() if k not in ("base_config", spec_key, "versions")}
     body = [
         f"<h1>uwteleop {html.escape(str(attrs.get('kind', 'study')))}: "
         f"{html.escape(str(attrs.get('scenario', '')))}</h1>",
@@ -481,37 +564,235 @@ def study_report_html(folder: Path) -> str:
         f"<details><summary>base config TOML</summary><pre id='config-toml'>{html.escape(base)}</pre>"
         "</details>",
         "<h2>Study settings</h2>" + _settings_html(other_attrs),
-        "<h2>Versions</h2>" + _versions_html(
-            {"uwteleop": attrs["uwteleop_version"]} if "uwteleop_version" in attrs else {}),
+        "<h2>Versions</h2>" + _versions_html(_study_versions(attrs)),
     ]
     return _page(f"uwteleop {attrs.get('kind', 'study')} {attrs.get('scenario', '')}", body,
                  _study_figures(ds))
 
 
+# the panels a side-by-side report shows for each run (the first signal of a PANELS entry): tracking,
+# forces, the slave's effort and, over a link, the channel's energy and the passivity layers
+SIDE_BY_SIDE_PANELS = ("x_m", "e", "f_h", "tau_s", "E_channel", "E_in_m", "pc_m", "pc_s")
+
+
+def _side_runs(folder: Path, held) -> tuple[str, dict]:
+    """What kind of folder of several runs ``folder`` is: ``("reproduce", {scenario: subfolder})``,
+    ``("channel", {"scenario-mode": subfolder})`` or ``("", {})``.  A sub-folder that is a link is
+    refused (:class:`uwteleop.io.files.LinkInFolder`), never followed."""
+    from .io.files import LinkInFolder
+    from .scenarios import PAPER_SCENARIOS, PASSIVITY
+
+    def has_run(name):
+        st = held.lstat(held.rel(folder / name))
+        if st is not None and stat.S_ISLNK(st.st_mode):
+            raise LinkInFolder("report", held.root, held.rel(folder / name))
+        return st is not None and held.lstat(held.rel(folder / name / "trajectory.npz")) is not None
+
+    plain = {n: folder / n for n in PAPER_SCENARIOS if has_run(n)}
+    if plain:
+        return "reproduce", plain
+    chan = {f"{n}-{m}": folder / f"{n}-{m}" for n in PAPER_SCENARIOS for m in PASSIVITY
+            if has_run(f"{n}-{m}")}
+    return ("channel", chan) if chan else ("", {})
+
+
+def _side_metrics_html(runs: dict, table_id: str) -> str:
+    """One row per metric, one column per run (the exact value in ``data-value``), with units."""
+    ndof = any(r["settings"].get("family") == "ndof" for r in runs.values())
+    units = metric_units(ndof)
+    keys = list(dict.fromkeys(k for r in runs.values() for k in r["metrics"]
+                              if k not in ("settings", "scenario", "versions", "non_finite")))
+    heads = "".join(f"<th>{html.escape(n)}</th>" for n in runs)
+    rows = "".join(
+        f"<tr><td>{html.escape(k)}</td>"
+        + "".join(_cell(r["metrics"][k]) if k in r["metrics"] else "<td>-</td>" for r in runs.values())
+        + f"<td>{html.escape(units.get(k, ''))}</td></tr>" for k in keys)
+    return (f"<table class='uw' id='{html.escape(table_id)}'><tr><th>metric</th>{heads}<th>unit</th></tr>"
+            f"{rows}</table>")
+
+
+def _side_figures(runs: dict, group: str, width: int = 1050):
+    """A grid: one row per panel of :data:`SIDE_BY_SIDE_PANELS` that some run has, one column per run;
+    every figure on one time axis, the figures of a row on one value axis (so the columns compare at a
+    glance); legends below the data."""
+    from bokeh.models import ColumnDataSource, DataRange1d, HoverTool, Range1d
+    from bokeh.plotting import figure
+
+    ndof = any(r["settings"].get("family") == "ndof" for r in runs.values())
+    t_end = max((float(r["traj"].t[-1]) for r in runs.values() if r["traj"].t.size), default=1.0)
+    x_range = Range1d(0.0, max(t_end, 1e-9))
+    sources = {n: ColumnDataSource(_float32_columns(r["traj"].t, r["traj"].signals),
+                                   name=f"timeseries:{group}:{n}") for n, r in runs.items()}
+    panels = {}
+    for n, r in runs.items():
+        for title, ylabel, cols in panel_signals(list(r["traj"].signals), ndof):
+            if not any(_matches(b, cols) for b in SIDE_BY_SIDE_PANELS):
+                continue
+            panels.setdefault(title, (ylabel, {}))[1][n] = cols
+    order = [t for t, *_ in PANELS]
+    grid = []
+    w = max(250, width // max(1, len(runs)))
+    for title in sorted(panels, key=lambda t: order.index(t) if t in order else len(order)):
+        ylabel, by_run = panels[title]
+        y_range = DataRange1d()
+        row = []
+        for n in runs:
+            cols = by_run.get(n, [])
+            f = figure(title=f"{n}: {title.split(';')[0].split(' (')[0]}", width=w, height=230,
+                       x_range=x_range, y_range=y_range, x_axis_label="time [s]", y_axis_label=ylabel,
+                       tools="pan,xwheel_zoom,box_zoom,reset,save", name=f"side:{group}:{n}:{title}")
+            for i, c in enumerate(cols):
+                f.line("t", c, source=sources[n], legend_label=c, color=_PALETTE[i % len(_PALETTE)],
+                       line_dash=_DASH[i % len(_DASH)], line_width=1.4)
+            if cols:
+                f.add_tools(HoverTool(tooltips=[("t [s]", "@t{0.000}"),
+                                                *((c, f"@{{{c}}}{{0.0000g}}") for c in cols)],
+                                      mode="vline"))
+                f.legend.orientation = "horizontal"
+                f.legend.click_policy = "hide"
+                f.add_layout(f.legend[0], "below")
+            row.append(f)
+        grid.append(row)
+    return grid
+
+
+def side_by_side_report_html(folder: Path) -> str:
+    """The report of a ``uwteleop reproduce`` folder (the three scenarios side by side) or a
+    ``reproduce --channel`` folder (per scenario: raw, wave variables, TDPA side by side): metrics
+    tables with one column per run and the runs' plots in columns, on shared axes."""
+    from bokeh.layouts import column, gridplot
+
+    from .io.files import _folder_of
+
+    folder = Path(folder)
+    with _holding(folder):
+        held = _folder_of(folder)
+        kind, subs = _side_runs(folder, held)
+        if not subs:
+            raise ConfigError(f"report {str(folder)!r}: holds no run of `uwteleop reproduce`")
+        runs = {n: _load_run(p) for n, p in subs.items()}
+        if kind == "reproduce":
+            groups = {"the paper's three scenarios": list(runs)}
+        else:
+            groups = {}
+            for n in runs:
+                scen = n.rsplit("-", 1)[0]
+                groups.setdefault(scen, []).append(n)
+        body = [f"<h1>uwteleop reproduce{' --channel' if kind == 'channel' else ''}: "
+                f"{html.escape(folder.name)}</h1>",
+                f"<p>Folder <code>{html.escape(str(folder))}</code>: {len(runs)} runs "
+                + ("(the paper's Figs. 4-6), side by side: one column per scenario."
+                   if kind == "reproduce" else
+                   "(the paper's scenarios over one link), for each scenario raw (none), wave variables "
+                   "(wave) and the time-domain passivity approach (tdpa) side by side.")
+                + " The figures of a row share their axes; each run's full report: "
+                "<code>uwteleop report DIR/RUN</code>.</p>",
+                _text_details(folder, "metrics.md", held)]
+        plots = []
+        for g, (title, names) in enumerate(groups.items()):
+            sub = {n: runs[n] for n in names}
+            diverged = [n for n, r in sub.items() if r["traj"].diverged]
+            banner = (f"<p class='diverged'><b>Diverged:</b> {html.escape(', '.join(diverged))}; their "
+                      "plots show the samples computed before.</p>" if diverged else "")
+            body.append(f"<h2 id='group-{g}'>{html.escape(title)}</h2>{banner}"
+                        + _side_metrics_html(sub, f"metrics-{g}" if len(groups) > 1 else "metrics"))
+            grid = _side_figures(sub, str(g))
+            if grid:
+                plots.append(gridplot(grid, toolbar_location="right"))
+        body.append("<h2>Time series</h2><p>One row per quantity, one column per run; drag to pan, wheel "
+                    "to zoom the time axis (all panels follow), click a legend entry to hide its curve."
+                    "</p>{{PLOTS}}")
+        body.append("<h2>Configurations</h2>" + "".join(
+            f"<details><summary>{html.escape(n)}/config.toml</summary><pre id='config-toml-"
+            f"{html.escape(n)}'>{html.escape(r['toml_text'])}</pre></details>" for n, r in runs.items()))
+        recorded = [(n, _recorded_versions(r["settings"], r["metrics"])) for n, r in runs.items()]
+        if all(v == recorded[0][1] for _, v in recorded):
+            recorded = [(f"recorded with the results (all {len(runs)} runs)", recorded[0][1])]
+        body.append("<h2>Versions</h2>" + _versions_html(recorded))
+        return _page(f"uwteleop reproduce {folder.name}", body, column(*plots))
+
+
+@contextlib.contextmanager
+def _holding(folder):
+    """The folder locked for the report's reads (and write) by the folder rules; nested calls join."""
+    from .io.files import hold_folder, output_scope
+
+    with output_scope():
+        hold_folder(folder, "report")
+        yield
+
+
 def report_html(folder) -> str:
-    """The report of a run folder or a study folder (decided by ``trajectory.npz`` / ``study.nc``)."""
+    """The report of a run folder, a study folder, a ``reproduce`` or a ``reproduce --channel``
+    folder (decided by ``trajectory.npz`` / ``study.nc`` / the runs' sub-folders)."""
+    from .io.files import _folder_of
+
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"report {str(folder)!r}: no such folder")
-    if (folder / "study.nc").is_file():
-        return study_report_html(folder)
-    if (folder / "trajectory.npz").is_file():
-        return run_report_html(folder)
-    raise ConfigError(f"report {str(folder)!r}: neither a run (trajectory.npz, from `uwteleop run`) "
-                      "nor a study (study.nc, from `uwteleop sweep/montecarlo`)")
+    with _holding(folder):
+        held = _folder_of(folder)
+
+        def has(name):
+            return held.lstat(held.rel(folder / name)) is not None
+
+        if has("study.nc"):
+            return study_report_html(folder)
+        if has("trajectory.npz"):
+            return run_report_html(folder)
+        if _side_runs(folder, held)[1]:
+            return side_by_side_report_html(folder)
+    raise ConfigError(f"report {str(folder)!r}: neither a run (trajectory.npz, from `uwteleop run`), "
+                      "a study (study.nc, from `uwteleop sweep/montecarlo`) nor a `uwteleop reproduce` "
+                      "folder (free/, contact/, intermittent/ or their -none/-wave/-tdpa runs)")
 
 
-def write_report(folder, out=None) -> Path:
-    """Write :func:`report_html` of ``folder`` to ``out`` (default ``folder/report.html``)."""
-    from .io.files import atomic_write_text
+def write_report(folder, out=None, force: bool = False) -> Path:
+    """Write :func:`report_html` of ``folder`` to ``out`` (default ``folder/report.html``) by the folder
+    rules: ``folder`` is locked while it is read; a report inside it is written through its manifest.
+    An existing file that uwteleop did not write there (or that was changed since), or any existing
+    ``out`` outside it, is replaced only with ``force``.
 
-    text = report_html(folder)
-    out = Path(out) if out is not None else Path(folder) / "report.html"
-    try:
-        atomic_write_text(out, text)
-    except OSError as exc:
-        raise ConfigError(f"--out {str(out)!r}: cannot write it: {exc.strerror or exc}") from None
-    return out
+    Raises
+    ------
+    ConfigError
+        The folder is not one of a run, a study or ``reproduce``; it is locked by another command; the
+        target exists and ``force`` is not given; a path passes through a symbolic link.
+    DataFileError
+        A file the report reads is corrupt, too large or not UTF-8.
+    """
+    from .errors import cli_voice
+    from .io.files import _folder_of, atomic_write_text, claim
+
+    folder = Path(folder)
+    target = Path(out) if out is not None else folder / "report.html"
+    flag = "--force" if cli_voice() else "force=True"
+    shown = "--out" if out is not None else "report"
+    with _holding(folder) if folder.is_dir() else contextlib.nullcontext():
+        held = _folder_of(target)
+        if held is not None:
+            rel = held.rel(target)
+            st = held.lstat(rel)                   # LinkInFolder: a folder on its way is a link
+            if st is not None and stat.S_ISDIR(st.st_mode):
+                raise ConfigError(f"{shown} {str(target)!r}: is a folder")
+            if st is not None and not held.ours(rel):
+                if not force:
+                    raise ConfigError(f"{shown} {str(target)!r}: exists and uwteleop did not write it (or it "
+                                      f"was changed since); pass {flag} to replace it, or choose another "
+                                      "--out")
+                claim(target)
+        elif os.path.lexists(target):
+            if os.path.isdir(target) and not os.path.islink(target):
+                raise ConfigError(f"{shown} {str(target)!r}: is a folder")
+            if not force:
+                raise ConfigError(f"{shown} {str(target)!r}: exists; pass {flag} to replace it, or choose "
+                                  "another --out")
+        text = report_html(folder)
+        try:
+            atomic_write_text(target, text)
+        except OSError as exc:
+            raise ConfigError(f"{shown} {str(target)!r}: cannot write it: {exc.strerror or exc}") from None
+    return target
 
 
 def _need_bokeh(what: str) -> None:
@@ -523,7 +804,7 @@ def _need_bokeh(what: str) -> None:
 
 def cmd_report(args) -> int:
     _need_bokeh("uwteleop report")
-    out = write_report(args.dir, args.out)
+    out = write_report(args.dir, args.out, force=args.force)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB; opens without network)")
     return 0
 
@@ -531,6 +812,11 @@ def cmd_report(args) -> int:
 def add_subcommand(subparsers) -> None:
     """CLI hook: ``uwteleop report DIR [--out FILE]``."""
     p = subparsers.add_parser("report", help="one self-contained HTML report of a run or study folder")
-    p.add_argument("dir", metavar="DIR", help="a folder written by `uwteleop run`, `sweep` or `montecarlo`")
+    p.add_argument("dir", metavar="DIR",
+                   help="a folder written by `uwteleop run`, `reproduce` (with or without --channel), "
+                        "`sweep` or `montecarlo`")
     p.add_argument("--out", metavar="FILE", help="output file (default DIR/report.html)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the output file although uwteleop did not write it (or it was changed "
+                        "since)")
     p.set_defaults(func=cmd_report)

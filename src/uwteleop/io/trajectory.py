@@ -53,8 +53,7 @@ def _same(a, b) -> bool:
     return bool(a == b)
 
 
-
-@dataclass
+@dataclass(repr=False)
 class Trajectory:
     """Result of one run.
 
@@ -110,6 +109,25 @@ class Trajectory:
                         for f in ("params", "settings", "metrics", "diverged")))
 
     __hash__ = None          # mutable, compared by value
+
+    def __repr__(self) -> str:
+        """A summary in one line (the arrays would be kilobytes): scenario, samples, span, signals,
+        the headline metrics and the verdict."""
+        n = int(np.size(self.t))
+        span = f"t = 0 .. {float(self.t[-1]):g} s" if n else "no samples"
+        names = list(self.signals)
+        shown = ", ".join(names[:8]) + (f", ... ({len(names)} signals)" if len(names) > 8 else "")
+        m = self.metrics
+        parts = [f"scenario {self.settings.get('scenario', 'custom')!r}", f"{n} samples, {span}",
+                 f"signals [{shown}]"]
+        for key, unit in (("rms_pos_error", "m"), ("rms_force_error", "N")):
+            if isinstance(m.get(key), (int, float)):
+                parts.append(f"{key} {m[key]:.4g} {unit}")
+        if "verdict" in m:
+            parts.append(f"verdict {m['verdict']}")
+        if self.diverged:
+            parts.append(f"diverged at t = {self.diverged.get('t')} s in {self.diverged.get('signal')}")
+        return f"Trajectory({'; '.join(parts)})"
 
     def units(self) -> dict[str, str]:
         """Unit of each signal this run has, by name (1-DOF signals; see ``SIGNAL_UNITS``)."""
@@ -215,7 +233,6 @@ class Trajectory:
         """
         import os
         import stat
-        import zipfile
 
         from ..errors import DataFileError
 
@@ -228,8 +245,18 @@ class Trajectory:
             raise DataFileError(path, "not a regular file")
         if st.st_size == 0:
             raise DataFileError(path, "the file is empty")
+        return cls._from_npz(path, path)
+
+    @classmethod
+    def _from_npz(cls, source, path) -> Trajectory:
+        """The Trajectory in the NPZ ``source`` (a path or a binary file object: the bytes a reader read
+        without following links, :func:`uwteleop.io.files.read_in_folder`); errors name ``path``."""
+        import zipfile
+
+        from ..errors import DataFileError
+
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with np.load(source, allow_pickle=False) as z:
                 if not hasattr(z, "files"):
                     raise DataFileError(path, "a single array, not a saved Trajectory (.npz)")
                 files = set(z.files)
