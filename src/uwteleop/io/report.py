@@ -11,6 +11,8 @@ import csv
 import io
 import math
 
+import numpy as np
+
 from ..analysis.metrics import METRIC_UNITS
 
 __all__ = ["metrics_table_markdown", "metrics_table_csv", "markdown_table", "TABLE_COLUMNS",
@@ -84,10 +86,15 @@ def metrics_table_markdown(trajs: dict, columns=TABLE_COLUMNS) -> str:
 
 
 def metrics_table_csv(trajs: dict, columns=TABLE_COLUMNS) -> str:
-    """Same as :func:`metrics_table_markdown`, SI values as computed; headers ``key [unit]``."""
+    """Same as :func:`metrics_table_markdown`, SI values as computed; headers ``key [unit]``; a flag
+    (``diverged [yes/no]``) holds ``yes`` or ``no``, as its header says."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["run", *(f"{k} [{METRIC_UNITS[k]}]" for k, _, _ in columns)])
+
+    def cell(v):
+        return ("yes" if v else "no") if isinstance(v, (bool, np.bool_)) else v
+
     for name, t in trajs.items():
-        w.writerow([name, *(t.metrics.get(k, "") for k, _, _ in columns)])
+        w.writerow([name, *(cell(t.metrics.get(k, "")) for k, _, _ in columns)])
     return buf.getvalue()
