@@ -215,6 +215,19 @@ def _handler(kind: str):
     return handler
 
 
+class _DefaultsHelp(argparse.HelpFormatter):
+    """Help that names an option's default where it has one worth saying: not for a flag (False),
+    an option whose absence means "from the file" or "the usual" (None), or a help text that says its
+    default itself."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (action.default in (None, False, argparse.SUPPRESS) or "default" in text
+                or action.option_strings == []):
+            return text
+        return f"{text} (default: {action.default})"
+
+
 def add_subcommands(subparsers) -> None:
     """Add ``sweep FILE.toml`` and ``montecarlo FILE.toml`` to an argparse subparsers object."""
     for kind, help_text in (("sweep", "parameter sweep from a study TOML file"),
@@ -222,7 +235,7 @@ def add_subcommands(subparsers) -> None:
         if kind in getattr(subparsers, "choices", {}):
             continue
         p = subparsers.add_parser(kind, help=help_text, description=help_text + " (docs/studies.md)",
-                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                                  formatter_class=_DefaultsHelp)
         p.add_argument("file", metavar="FILE.toml", help="the study file")
         p.add_argument("--scheduler", metavar="ADDR", default=None,
                        help="Dask scheduler address (tcp://host:8786), or 'local' for a LocalCluster")
@@ -236,12 +249,14 @@ def add_subcommands(subparsers) -> None:
                             "wrote there, as its manifest lists them)")
         p.add_argument("--resume", action="store_true",
                        help="continue the same study in --out from the chunks already on disk")
-        p.add_argument("--chunk-size", type=int, default=None, metavar="N", help="runs per chunk")
+        p.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                       help="runs per chunk (default: the file's chunk_size, else chosen from n and "
+                            "the workers)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="fixed config override for every run (repeatable)")
         if kind == "montecarlo":
-            p.add_argument("--n", type=int, default=None, help="number of runs (overrides the file)")
-            p.add_argument("--seed", type=int, default=None, help="seed (overrides the file)")
+            p.add_argument("--n", type=int, default=None, help="number of runs (default: the file's n)")
+            p.add_argument("--seed", type=int, default=None, help="seed (default: the file's seed)")
         p.add_argument("--no-plots", action="store_true", help="skip the figures")
         p.add_argument("--max-memory", metavar="SIZE", default=None,
                        help="refuse a study whose estimated peak memory exceeds SIZE (8G, 512MiB; "
