@@ -182,11 +182,19 @@ ZC_NAMES = ("RX_F_J", "X_RX", "V_RX", "A_RX", "U_RX", "E_IN_M_RX", "RX_B_J", "F_
 N_ZC = 30
 
 
+MAX_HOLD_SAMPLES = float(2**31 - 1)
+
+
 def link_samples(ch: ChannelParams, T: float) -> dict:
     """The link in whole samples: delays, the jitter's cut, the packet interval (checked against T)."""
     if ch.rate > 0.0 and ch.rate > 1.0 / T * (1.0 + 1e-9):
         raise ConfigError(f"channel.rate = {ch.rate!r}: must be <= 1 / sim.T = {1.0 / T:.6g} packets/s "
                           "(or 0: every sample)")
+    if ch.rate > 0.0 and 1.0 / (ch.rate * T) > MAX_HOLD_SAMPLES:
+        # the packet interval in samples is a machine integer of the compiled step
+        raise ConfigError(f"channel.rate = {ch.rate!r}: must be 0 (every sample) or between "
+                          f"{1.0 / (MAX_HOLD_SAMPLES * T):.3g} and 1 / sim.T = {1.0 / T:.6g} packets/s "
+                          f"(at most {MAX_HOLD_SAMPLES:.3g} samples between packets)")
     n_hold = 1 if ch.rate == 0.0 else max(1, int(round(1.0 / (ch.rate * T))))
     n_buf = int(round(ch.jitter_buffer / T))
     n_bwd = int(round(ch.delay_bwd / T)) + n_buf
