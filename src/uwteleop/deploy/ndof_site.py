@@ -199,8 +199,8 @@ class _NdofSite:
 
     def _check_inputs(self, t, arrays) -> bool:
         """Checks 1-3 of the safety module on t and the measurement arrays; False on a fault."""
-        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
-            self._type_msg = f"t = {Z.describe_input(t)} (must be a real scalar)"
+        if not Z.real_scalar(t):
+            self._type_msg = f"t = {Z.describe_input(t)} ({Z.scalar_rule(t)})"
             self._enter(Z.F_TYPE, 0, math.nan, self._t_prev or 0.0)
             return False
         t = float(t)

@@ -291,10 +291,34 @@ def ramp_in(cmd, s, lim):
     return clip(c0 + i / n * (cmd - c0), -lim[LIM_CMD], lim[LIM_CMD])
 
 
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+
+
+def real_scalar(v) -> bool:
+    """A real scalar a sensor can give: int or float (numpy's too), not bool, None, str or array, and
+    within the float range (a Python int beyond +-1.8e308 has no float: it is none)."""
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    if isinstance(v, (float, np.floating)):
+        return True
+    if isinstance(v, (int, np.integer)):
+        return -_FLOAT_MAX <= v <= _FLOAT_MAX          # exact comparison of an int with a float
+    return False
+
+
+def scalar_rule(v) -> str:
+    """The rule an input that is not :func:`real_scalar` broke, for the fault message."""
+    if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)):
+        return f"an integer beyond the float range: must be a real scalar with |value| <= {_FLOAT_MAX:.4g}"
+    return "must be a real scalar"
+
+
 def describe_input(v) -> str:
     """How a fault message names an input it refused (its type, value or shape), at most 80 chars."""
     if isinstance(v, np.ndarray):
         return f"array of shape {v.shape}, dtype {v.dtype}"
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > _FLOAT_MAX:
+        return f"int of {v.bit_length()} bits (|value| >= 2^{v.bit_length() - 1})"
     return f"{type(v).__name__} {v!r}"[:80]
 
 

@@ -292,9 +292,20 @@ def _slave_sample(w, k):
                   w[SW_S:SW_OUT], w[SW_OUT:])
 
 
-def _real(v) -> bool:
-    """A real scalar a sensor can give: int or float (also numpy's), not bool, None, str or array."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+_real = Z.real_scalar        # a real scalar within the float range (not bool, None, str, array, 10**400)
+
+
+def _site_config(who: str, cfg) -> Config:
+    """``cfg`` if it is a 1-DOF Config; ConfigError naming it and what is allowed otherwise (a
+    scenario name is not a configuration: it says how to make one)."""
+    if isinstance(cfg, Config):
+        return cfg
+    if isinstance(cfg, str):
+        raise ConfigError(f"{who}({cfg!r}): the first argument must be a Config, not a scenario name; "
+                          f"e.g. {who}(uwteleop.config.resolve.resolve_scenario({cfg!r}).config) "
+                          "(n-DOF arms: uwteleop.deploy.NdofMasterController / NdofSlaveController)")
+    shown = repr(cfg) if len(repr(cfg)) <= 60 else type(cfg).__name__
+    raise ConfigError(f"{who}(cfg={shown}): must be a uwteleop Config (1-DOF) or None (the defaults)")
 
 
 class _Site:
@@ -312,7 +323,10 @@ class _Site:
     VECTORS = ("", "")           # their names in system.Packed and system.State
 
     def __init__(self, cfg: Config | None = None, limits: Z.SiteLimits | None = None):
-        self.cfg = cfg or Config()
+        self.cfg = Config() if cfg is None else _site_config(type(self).__name__, cfg)
+        if limits is not None and not isinstance(limits, Z.SiteLimits):
+            raise ConfigError(f"{type(self).__name__}(limits={limits!r}): must be a SiteLimits (e.g. "
+                              "SiteLimits.from_config(cfg)) or None (the configuration's)")
         self.limits = limits or Z.SiteLimits.from_config(self.cfg)
         self.lifecycle = "unconfigured"
         self.n_sent = self.n_received = self.n_dropped = self.n_rejected = 0
@@ -453,7 +467,7 @@ class _Site:
                     self._s[Z.S_FAULT_FIELD] = i
                     t = values[0]
                     self._s[Z.S_FAULT_T] = t if _real(t) and math.isfinite(t) else self._s[Z.S_T_PREV]
-                    self._type_fault = f"{self.INPUTS[i]} = {Z.describe_input(v)} (must be a real scalar)"
+                    self._type_fault = f"{self.INPUTS[i]} = {Z.describe_input(v)} ({Z.scalar_rule(v)})"
                 return True
         return False
 
