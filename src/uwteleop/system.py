@@ -23,7 +23,7 @@ from .blocks.master import (DOBParams, MasterParams, master_state0, pack_master_
 from .blocks.operator import OperatorParams, pack_operator
 from .blocks.slave import (ASMCParams, SlaveParams, asmc_state0, boundary_layer_gain_limit, check_leakage,
                            boundary_layer_message, pack_asmc, pack_slave_arm)
-from .config.base import ConfigBase, check_timing
+from .config.base import ConfigBase, check_timing, checked_sections
 from .engine.settings import SimParams
 
 __all__ = ["Config", "Packed", "State", "Link", "pack", "initial_state", "link", "SECTIONS"]
@@ -43,6 +43,7 @@ SECTIONS = {
 MAX_SAMPLES = 5.0e7
 
 
+@checked_sections
 @dataclass(frozen=True)
 class Config(ConfigBase):
     """The whole 1-DOF set-up: one frozen section per block of the loop."""

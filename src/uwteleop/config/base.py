@@ -119,6 +119,37 @@ def check_timing(sim, dob, max_samples: float) -> None:
         )
 
 
+def checked_sections(cls):
+    """Class decorator (above ``@dataclass``) of a configuration made of sections: its generated
+    ``__init__`` first checks its arguments, so ``Config(sim=None)`` or ``Config(nosuch=1)`` is a
+    ConfigError naming the section, the value and what is allowed, not an AttributeError or a
+    TypeError from deep inside."""
+    import functools
+
+    init, names = cls.__init__, list(cls.SECTIONS)
+
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        if len(args) > len(names):
+            raise ConfigError(f"{cls.__name__}(...): takes at most {len(names)} sections by position "
+                              f"({', '.join(names)}), got {len(args)}")
+        for k in kwargs:
+            if k not in cls.SECTIONS:
+                raise ConfigError(f"{cls.__name__}({k}=...): unknown section {k!r}{did_you_mean(k, names)}; "
+                                  f"allowed: {', '.join(names)}")
+        for k, v in [*zip(names, args, strict=False), *kwargs.items()]:    # fewer args: the rest default
+            want = cls.SECTIONS[k]
+            if not isinstance(v, want):
+                shown = repr(v) if len(repr(v)) <= 60 else f"{type(v).__name__} ..."
+                raise ConfigError(f"{cls.__name__}({k}={shown}): must be a {want.__name__} (the [{k}] "
+                                  f"section), e.g. {want.__name__}(), or set single keys with "
+                                  f"{cls.__name__}().with_overrides({{'{k}.KEY': value}})")
+        init(self, *args, **kwargs)
+
+    cls.__init__ = __init__
+    return cls
+
+
 class ConfigBase:
     """A configuration made of frozen sections (class attribute ``SECTIONS``: name -> section class):
     the dict, TOML and override machinery shared by the 1-DOF :class:`Config` and the n-DOF

@@ -21,6 +21,7 @@ from ..errors import ConfigError
 from ..blocks.channel import ChannelParams, link_samples
 from ..blocks.slave import check_leakage, safe_law_field
 from ..config import ConfigBase, P, check_timing
+from ..config.base import checked_sections
 from ..config import Section as _Section
 from ..config import split_key as _split_key
 
@@ -469,6 +470,7 @@ def split_key(key: str) -> tuple[str, str]:
     return _split_key(key, _SECTIONS)
 
 
+@checked_sections
 @dataclass(frozen=True)
 class NdofConfig(ConfigBase):
     """The whole n-DOF set-up (see the module docstring); dict/TOML/overrides from ConfigBase."""
