@@ -110,8 +110,18 @@ def _probe(scheduler: str, addr: str, timeout: float, deadline: float | None = N
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"scheduler = {scheduler!r}: not a valid address ({exc}); "
                           "e.g. tcp://host:8786") from None
-    if scheme == "inproc":
-        return                          # a scheduler in this process (distributed's tests): no network
+    if scheme == "inproc":              # a scheduler in this process (distributed's tests): no network
+        from distributed.comm.inproc import global_manager
+
+        try:
+            listener = global_manager.get_listener_for(loc)
+        except (ValueError, TypeError):
+            listener = None
+        if listener is None:             # refused before a Client exists: none to time out later
+            raise ConfigError(f"scheduler = {scheduler!r}: no scheduler listens at this in-process address "
+                              "(inproc:// reaches a scheduler started in this same Python process only; "
+                              "from the command line use tcp://host:8786)")
+        return
     if scheme not in ("tcp", "tls"):
         raise ConfigError(f"scheduler = {scheduler!r}: not a valid address: the protocol must be tcp:// "
                           "or tls://, e.g. tcp://host:8786")
