@@ -5,6 +5,7 @@ others unchanged)."""
 from __future__ import annotations
 
 import math
+import sys
 import zlib
 from collections.abc import Mapping, Sequence
 
@@ -53,6 +54,13 @@ def parse_distribution(key: str, spec, cls=Config) -> tuple[str, tuple]:
         raise ConfigError(f"distribution of {key}: {name} low = {a!r} > high = {b!r}")
     if name == "loguniform" and a <= 0:
         raise ConfigError(f"distribution of {key}: loguniform low = {a!r} must be > 0")
+    # the draws are computed in floats: a span (or a mean + 10 sigma) beyond the float range overflows
+    if name == "uniform" and not math.isfinite(b - a):
+        raise ConfigError(f"distribution of {key}: uniform [{a!r}, {b!r}]: high - low = inf is beyond "
+                          f"the float range; the span must be <= {sys.float_info.max:.4g}")
+    if name == "normal" and not math.isfinite(abs(a) + 10.0 * b):
+        raise ConfigError(f"distribution of {key}: normal mean = {a!r}, sigma = {b!r}: |mean| + 10 sigma "
+                          f"must be <= {sys.float_info.max:.4g} (the draws would overflow)")
     return name, (a, b)
 
 
