@@ -20,6 +20,7 @@ by its config key (``"asmc.K_d"``, ``"asmc.Gamma[2]"``, ``"scenario"``), the dat
 from __future__ import annotations
 
 import dataclasses
+import errno
 import html
 import json
 import sys
@@ -345,13 +346,32 @@ def make_server(port: int = 5006, host: str = "127.0.0.1"):
     if not 0 <= port <= 65535:
         raise ConfigError(f"--port {port!r}: must be in 0 .. 65535")
     loopback = host in ("127.0.0.1", "localhost", "::1")
-    origins = ([f"{h}:{port}" for h in ("127.0.0.1", "localhost", host)] if loopback else ["*"])
+    for attempt in range(5):
+        # port 0: a free port, chosen first, because the page's websocket origins name the port
+        p = _free_port(host) if port == 0 else port
+        origins = ([f"{h}:{p}" for h in ("127.0.0.1", "localhost", host)] if loopback else ["*"])
+        try:
+            return Server({"/": Application(FunctionHandler(make_document))}, address=host, port=p,
+                          allow_websocket_origin=origins, num_procs=1)
+        except OSError as exc:
+            if port == 0 and exc.errno == errno.EADDRINUSE and attempt < 4:
+                continue                 # taken between the choice and the bind: choose again
+            raise ConfigError(f"--host {host} --port {port}: cannot listen there: "
+                              f"{exc.strerror or exc}") from None
+    raise AssertionError("unreachable")
+
+
+def _free_port(host: str) -> int:
+    """A port the OS reports free on ``host`` (bound to port 0 and released)."""
+    import socket
+
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
     try:
-        return Server({"/": Application(FunctionHandler(make_document))}, address=host, port=port,
-                      allow_websocket_origin=origins, num_procs=1)
+        with socket.socket(fam, socket.SOCK_STREAM) as s:
+            s.bind((host, 0))
+            return int(s.getsockname()[1])
     except OSError as exc:
-        raise ConfigError(f"--host {host} --port {port}: cannot listen there: "
-                          f"{exc.strerror or exc}") from None
+        raise ConfigError(f"--host {host} --port 0: cannot listen there: {exc.strerror or exc}") from None
 
 
 def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = False) -> None:
@@ -361,25 +381,33 @@ def serve(port: int = 5006, host: str = "127.0.0.1", show: bool = False) -> None
     simulate("free", **{"sim.t_final": 0.01})           # JIT (or load the cache) before the first page
     server = make_server(port, host)
     server.start()
-    url = f"http://{host}:{port}/"
+    url = f"http://{host}:{server.port}/"            # the port bound (the one chosen for --port 0)
     if host not in ("127.0.0.1", "localhost", "::1"):
         print(f"warning: --host {host}: the page is reachable from other machines", file=sys.stderr)
     print(f"uwteleop app: {url}  (Ctrl-C stops it)", flush=True)
     if show:
         server.io_loop.add_callback(server.show, "/")
     try:
-        server.io_loop.start()
-    except KeyboardInterrupt:
-        pass
+        server.io_loop.start()       # until SIGINT (KeyboardInterrupt) or SIGTERM (Interrupted)
     finally:
         server.stop()
 
 
 def cmd_app(args) -> int:
+    """``uwteleop app``: serve until stopped; Ctrl-C (SIGINT) or SIGTERM stop it with one line and the
+    conventional exit code 130 or 143 (128 + the signal), as every command."""
+    import signal
+
+    from .errors import Interrupted
     from .htmlreport import _need_bokeh
 
     _need_bokeh("uwteleop app")
-    serve(args.port, args.host, args.show)
+    try:
+        serve(args.port, args.host, args.show)
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else int(signal.SIGINT)
+        print(f"uwteleop app: stopped by {signal.Signals(signum).name}", file=sys.stderr, flush=True)
+        return 128 + signum
     return 0
 
 
