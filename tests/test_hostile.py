@@ -204,6 +204,9 @@ BAD_VALUES = [
     ("asmc.sigma", "0", "must be > 0"), ("asmc.sigma_eta", "nan", "finite"),
     ("asmc.reference_filter", "smooth", "must be one of"), ("asmc.ref_jump", "-1", "must be > 0"),
     ("slave.safe_ramp", "-0.1", "must be >= 0"),
+    # issue 24: a packet interval beyond a machine integer was an internal error
+    ("channel.rate", "1e-300", r"channel.rate = 1e-300: must be 0 \(every sample\) or between [0-9.e+-]+ and "
+                               r"1 / sim.T = 1000 packets/s"),
 ]
 for key, value, why in BAD_VALUES:
     CASES.append(Case(f"config-set-{key}={value}", ["config", "free", "--set", f"{key}={value}"],
@@ -395,6 +398,67 @@ CASES += [
          match="sim.T", post=lambda tmp, o, e: not (tmp / "deep").exists() or pytest.fail("folder left")),
 ]
 
+# -- 3b. issue 24's smaller list (each item one row; the API and subprocess ones further down) ---------
+def _csv_flags_are_words(tmp, out, err):
+    import csv
+    import io
+
+    for name in ("rp/metrics.csv", "rc/metrics.csv"):
+        if not (tmp / name).exists():
+            continue
+        rows = list(csv.reader(io.StringIO((tmp / name).read_text())))
+        col = rows[0].index("diverged [yes/no]")
+        assert [r[col] for r in rows[1:]] and all(r[col] in ("yes", "no") for r in rows[1:]), rows
+
+
+def _no_absolute_paths(tmp, out, err):
+    doc = json.loads((tmp / "nd" / "metrics.json").read_text())
+
+    def strings(o):
+        if isinstance(o, dict):
+            for v in o.values():
+                yield from strings(v)
+        elif isinstance(o, list):
+            for v in o:
+                yield from strings(v)
+        elif isinstance(o, str):
+            yield o
+
+    assert not [x for x in strings(doc) if x.startswith("/")], doc["settings"]
+    assert doc["settings"]["slave"] == "uwteleop/ndof/data/planar2"
+
+
+def _help_says_no_none(tmp, out, err):
+    assert "(default: None)" not in out and "(default: False)" not in out, out
+    assert "--timeout" in out and "(default: 5.0)" in out
+
+
+CASES += [
+    Case("csv-diverged-holds-yes-no", ["reproduce", "--out", "rp", *TINY], code=0, post=_csv_flags_are_words),
+    Case("message-names-the-flag-not-the-keyword", ["run", "free", "--out", "u", *TINY],
+         match=r"pass --force to write over it$", setup=_write("u/notes.txt", "mine"),
+         post=lambda tmp, o, e: "force=True" not in e or pytest.fail(e)),
+    Case("did-you-mean-command", ["confg"], match=r"invalid choice: 'confg' \(did you mean 'config'\?\)"),
+    Case("did-you-mean-choice", ["reproduce", "--channel", "tethr", "--out", "rc"],
+         match=r"invalid choice: 'tethr' \(did you mean 'tether'\?\)"),
+    Case("did-you-mean-key", ["config", "free", "--set", "asmc.K_dd=1"],
+         match=r"unknown key asmc.K_dd \(did you mean 'K_d'\?\); allowed keys in \[asmc\]"),
+    Case("did-you-mean-section", ["config", "free", "--set", "asm.K_d=1"],
+         match=r"unknown section 'asm' \(did you mean 'asmc' or 'sim'\?\); allowed: operator"),
+    Case("did-you-mean-scenario", ["run", "fre", "--out", "x"],
+         match=r"unknown scenario 'fre' \(did you mean 'free'\?\); known: free"),
+    Case("config-file-error-names-the-file", ["run", "free", "--out", "o", "--config", "cfg.toml", *TINY],
+         match=r"config file '.*cfg.toml': sim.T = -1.0: must be > 0",
+         setup=_write("cfg.toml", "[sim]\nT = -1\n"),
+         post=lambda tmp, o, e: not (tmp / "o").exists() or pytest.fail("folder made")),
+    Case("config-file-typo-names-the-file-and-the-section", ["config", "free", "--config", "cfg.toml"],
+         match=r"config file '.*cfg.toml': unknown section \[asm\] \(did you mean 'asmc' or 'sim'\?\)",
+         setup=_write("cfg.toml", "[asm]\nK_d = 1.0\n")),
+    Case("montecarlo-help-no-default-none", ["montecarlo", "--help"], code=0, post=_help_says_no_none),
+    Case("metrics-json-relative-paths", ["run", "planar2-free", "--out", "nd", *TINY], code=0,
+         post=_no_absolute_paths),
+]
+
 # -- 4. studies -----------------------------------------------------------------------------------
 STUDY_EDITS = [
     ("missing-file", None, "cannot read study file"),
@@ -478,6 +542,11 @@ MC_EDITS = [
      "choice"),
     ("dist-out-of-range", MC.replace('["uniform", 2.5, 7.5]', '["uniform", -7.5, -2.5]'), "slave.m_ad_amp"),
     ("dist-unknown-key", MC.replace('"slave.m_ad_amp"', '"slave.nosuch"'), "unknown key"),
+    # issue 24: draws beyond the float range were a raw OverflowError
+    ("dist-uniform-span-beyond-float", MC.replace('["uniform", 2.5, 7.5]', '["uniform", -1e308, 1e308]'),
+     r"uniform \[-1e\+308, 1e\+308\]: high - low = inf is beyond the float range"),
+    ("dist-normal-beyond-float", MC.replace('["uniform", 2.5, 7.5]', '["normal", 1e308, 1e307]'),
+     r"\|mean\| \+ 10 sigma must be <="),
 ]
 
 
@@ -514,6 +583,9 @@ STUDY_OPTS = [
     ("set-bad", ["--set", "asmc.K_d=nan"], "asmc.K_d"),
     ("set-no-equals", ["--set", "asmc.K_d"], "section.key=value"),
     ("resume-other-study", ["--resume"], "cannot resume"),
+    # issue 24: an in-process address with no scheduler: one line now, no Client left to time out
+    ("scheduler-inproc-none", ["--scheduler", "inproc://x", "--timeout", "2"],
+     "no scheduler listens at this in-process address"),
 ]
 for name, opts, why in STUDY_OPTS:
     setup = _write("s.toml", STUDY)
@@ -1112,6 +1184,142 @@ def test_read_toml_does_not_block_on_fifo(tmp_path):
     with pytest.raises(ConfigError, match="FIFO"):
         read_toml(tmp_path / "f.toml")
     assert time.monotonic() - t0 < 5
+
+
+# -- issue 24's smaller list: the API rows --------------------------------------------------------
+def _config_sim_none():
+    return uwteleop.Config(sim=None)
+
+
+def _config_nosuch():
+    return uwteleop.Config(nosuch=1)
+
+
+def _master_of_a_scenario_name():
+    from uwteleop.deploy import MasterController
+
+    return MasterController("contact")
+
+
+def _slave_limits_junk():
+    from uwteleop.deploy import SlaveController
+
+    return SlaveController(limits=3)
+
+
+API_BAD = [
+    ("Config(sim=None)", _config_sim_none,
+     r"Config\(sim=None\): must be a SimParams \(the \[sim\] section\)"),
+    ("Config(nosuch=1)", _config_nosuch,
+     r"Config\(nosuch=...\): unknown section 'nosuch'; allowed: operator"),
+    ("MasterController('contact')", _master_of_a_scenario_name,
+     r"MasterController\('contact'\): the first argument must be a Config, not a scenario name"),
+    ("SlaveController(limits=3)", _slave_limits_junk, r"limits=3\): must be a SiteLimits"),
+]
+
+
+@pytest.mark.parametrize("make,why", [(m, w) for _, m, w in API_BAD], ids=[i for i, _, _ in API_BAD])
+def test_api_constructors_raise_config_error(make, why):
+    with pytest.raises(ConfigError, match=why) as info:
+        make()
+    assert "\n" not in str(info.value)
+
+
+SITE_BIG_INT = [("master", "x_m", 1), ("master", "t", 0), ("slave", "v_s", 2), ("slave", "f_s", 3)]
+
+
+@pytest.mark.parametrize("site,field,i", SITE_BIG_INT, ids=[f"{s}-{f}" for s, f, _ in SITE_BIG_INT])
+def test_site_update_with_an_int_beyond_float_faults(site, field, i):
+    """A Python int beyond the float range (10**400) in a deployed site's update: the site enters the
+    fault state naming the input and why (it raised ValueError before); the command is the safe one."""
+    from uwteleop.deploy import MasterController, SlaveController
+
+    ctl = (MasterController if site == "master" else SlaveController)()
+    ctl.activate()
+    args = [0.0, 0.0, 0.0, 0.0]
+    args[i] = 10**400
+    u, msg = ctl.update(*args)
+    assert u == 0.0 and isinstance(msg, bytes)
+    assert ctl.fault.startswith(f"wrong input type: {field} = int of 1329 bits"), ctl.fault
+    assert "beyond the float range" in ctl.fault
+
+
+def test_ndof_site_update_with_an_int_time_beyond_float_faults():
+    from uwteleop.config.resolve import resolve_scenario
+    from uwteleop.deploy import NdofMasterController
+
+    ctl = NdofMasterController(resolve_scenario("planar2-free").config)
+    ctl.activate()
+    z = np.zeros(ctl.n)
+    ctl.update(10**400, z.copy(), z.copy(), np.zeros(len(ctl.cfg.operator.f_amp))
+               if hasattr(ctl.cfg.operator, "f_amp") else z.copy())
+    assert ctl.fault is not None and "beyond the float range" in ctl.fault, ctl.fault
+
+
+def test_trajectory_repr_is_a_summary():
+    traj = uwteleop.simulate("free", **{"sim.t_final": 0.05, "sim.t_transient": 0.01})
+    r = repr(traj)
+    assert len(r) < 400 and "\n" not in r, r
+    assert r.startswith("Trajectory(scenario 'free'; 51 samples, t = 0 .. 0.05 s; signals [")
+    assert f"rms_pos_error {traj.metrics['rms_pos_error']:.4g} m" in r
+
+
+# -- issue 24's smaller list: the subprocess rows ---------------------------------------------------
+def test_a_closed_stdout_ends_quietly_with_141(tmp_path):
+    """``uwteleop config free --describe | head -0``: the reader is gone before the first line; the
+    command ends with 141 (128 + SIGPIPE), no message, instead of exit 2 "cannot write"."""
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r, w = os.pipe()
+    os.close(r)                                   # nobody reads
+    try:
+        p = subprocess.run([sys.executable, "-m", "uwteleop", "config", "free", "--describe"], cwd=tmp_path,
+                           env=env, stdout=w, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(w)
+    assert p.returncode == 141, p.stderr
+    assert p.stderr == "", p.stderr
+
+
+def test_an_inproc_scheduler_error_prints_once_and_exits(tmp_path):
+    (tmp_path / "s.toml").write_text(STUDY)
+    t0 = time.monotonic()
+    p = _popen(["sweep", "s.toml", "--out", "st", "--quiet", "--scheduler", "inproc://x", "--timeout", "2"],
+               tmp_path)
+    out, err = p.communicate(timeout=120)
+    elapsed = time.monotonic() - t0
+    assert p.returncode == 2 and "Traceback" not in err and "Exception ignored" not in err, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "no scheduler listens" in lines[0], err
+    assert elapsed < 60, elapsed                   # no Client left to time out at exit
+    assert not (tmp_path / "st").exists()
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+def test_app_port_0_prints_the_bound_url_and_stops_with_the_signals_code(sig, code, tmp_path):
+    pytest.importorskip("bokeh")
+    import re
+    import urllib.request
+
+    p = _popen(["app", "--port", "0"], tmp_path)
+    try:
+        line = ""
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and "http://" not in line:
+            line = p.stdout.readline()
+            if not line and p.poll() is not None:
+                pytest.fail(f"the app exited: {p.communicate()[1]}")
+        m = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert m and int(m.group(1)) != 0, line
+        with urllib.request.urlopen(m.group(0), timeout=60) as resp:     # the printed URL serves the page
+            assert resp.status == 200 and b"bokeh" in resp.read().lower()
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == code, err
+    assert "Traceback" not in err and f"stopped by {signal.Signals(sig).name}" in err, err
 
 
 def test_the_table_is_big_enough():
