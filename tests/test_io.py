@@ -20,11 +20,11 @@ def test_out_dir_policy(tmp_path):
     assert out.is_dir()
     assert prepare_out_dir(out) == out                            # an empty folder is fine
     (out / "earlier.txt").write_text("x")
-    with pytest.raises(ConfigError, match=r"--out '.*b': not empty.*pass force=True") as err:
-        prepare_out_dir(out)                                      # a Python caller: the keyword
+    with pytest.raises(ConfigError, match=r"--out '.*b': not empty.*pass --force to") as err:
+        prepare_out_dir(out)                                      # named by its flag: the flags
     assert "resume" not in str(err.value)                         # only a study can resume
-    with pytest.raises(ConfigError, match="resume=True"):
-        prepare_out_dir(out, resumable=True, label="output folder")
+    with pytest.raises(ConfigError, match=r"pass force=True to write over it, or resume=True to"):
+        prepare_out_dir(out, resumable=True, label="output folder")   # a Python caller: the keywords
     assert prepare_out_dir(out, force=True) == out
     assert prepare_out_dir(out, resume=True) == out
     assert (out / "earlier.txt").read_text() == "x"               # accepting a folder deletes nothing

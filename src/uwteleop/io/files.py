@@ -693,7 +693,7 @@ def precheck_out_dir(root: str | Path, sub: str, force: bool, expected=(), label
         try:
             if os.listdir(sfd) and not force:
                 raise ConfigError(f"{label} {str(where)!r}: not empty, it already holds an earlier run; "
-                                  f"choose another folder or pass {_opt('force')} to write over it")
+                                  f"choose another folder or pass {_opt('force', label)} to write over it")
             files = read_manifest(root, dir_fd=root_fd)["files"]
             for name in expected:
                 rel = os.path.normpath(os.path.join(sub, name))
@@ -728,10 +728,10 @@ def _apply_policy(f: _Folder, where: Path, force, resume, resumable, label, expe
     here = "" if held else os.path.relpath(where, f.root)
     entries = [n for n in f.listdir(here) if not (held and n in _TOOL_NAMES)]
     if entries and not (force or resume):
-        hint = f", or {_opt('resume')} to continue the study in it" if resumable else ""
+        hint = f", or {_opt('resume', label)} to continue the study in it" if resumable else ""
         raise ConfigError(
             f"{label} {shown!r}: not empty, it already holds an earlier run; choose another folder "
-            f"or pass {_opt('force')} to write over it{hint}"
+            f"or pass {_opt('force', label)} to write over it{hint}"
         )
     prefix = "" if held else here + os.sep
     mine = {rel: e for rel, e in f.files.items() if rel.startswith(prefix)}
@@ -778,8 +778,9 @@ def _through_link(f: _Folder, rel: str) -> bool:
     return st is not None and stat.S_ISLNK(st.st_mode)
 
 
-def _opt(name: str) -> str:
-    """An option as the user names it: ``--force`` on the command line, ``force=True`` in Python."""
+def _opt(name: str, label: str = "") -> str:
+    """An option as the user names it: ``--force`` on the command line (under :func:`uwteleop.cli.main`,
+    or a folder the caller names by its flag, ``--out``), ``force=True`` in Python."""
     from ..errors import cli_voice
 
-    return f"--{name}" if cli_voice() else f"{name}=True"
+    return f"--{name}" if cli_voice() or label.startswith("--") else f"{name}=True"
