@@ -285,3 +285,10 @@ def test_channel_report_shows_raw_wave_tdpa_side_by_side(reproduce_dirs):
         _side_by_side_holds_each_run(text, page, rc, f"metrics-{g}", str(g),
                                      [f"{scen}-none", f"{scen}-wave", f"{scen}-tdpa"])
     assert "E_channel" in text and "min_E_channel" in {r[0][1] for r in page.tables["metrics-1"][1:]}
+    # above each group's plots, the headline rows of the channel comparison, the same values
+    head = {r[0][1]: r for r in page.tables["headline-1"][1:]}
+    assert list(head) == ["rms_pos_error_steady", "rms_force_error_steady", "max_force_error",
+                          "min_E_channel", "E_passivity", "passivity_active_fraction", "max_drift", "verdict",
+                          "diverged"]
+    full = {r[0][1]: r for r in page.tables["metrics-1"][1:]}
+    assert all(head[k] == full[k] for k in head)

@@ -294,19 +294,30 @@ def _float32_columns(t, signals: dict) -> dict:
 # Pages
 # --------------------------------------------------------------------------------------------------
 def _page(title: str, body_html: list, plots) -> str:
-    """The full HTML page: ``body_html`` sections around the Bokeh ``plots`` layout, all inline."""
+    """The full HTML page: ``body_html`` sections around the Bokeh ``plots`` layout (at ``{{PLOTS}}``),
+    or several layouts (a dict ``{key: layout}``, each at ``{{PLOTS:key}}``), all inline."""
     from bokeh.embed import components
     from bokeh.embed.bundle import bundle_for_objs_and_resources
     from bokeh.resources import INLINE
 
-    script, div = components(plots)
+    if isinstance(plots, dict):
+        script, divs = components(plots)
+        models = list(plots.values())
+    else:
+        script, div = components(plots)
+        divs, models = {"": div}, [plots]
     # only the BokehJS bundles these models need (core, plus widgets/tables if used), inline
-    bundle = bundle_for_objs_and_resources([plots], INLINE)
+    bundle = bundle_for_objs_and_resources(models, INLINE)
     if bundle.js_files or bundle.css_files:
         raise RuntimeError("inline Bokeh resources referred to files")    # not self-contained
     head = "\n".join([*(f"<script>{js}</script>" for js in bundle.js_raw),
                        *(f"<style>{css}</style>" for css in bundle.css_raw)])
-    parts = "\n".join(s.replace("{{PLOTS}}", div) for s in body_html)
+    def place(section: str) -> str:
+        for key, d in divs.items():
+            section = section.replace("{{PLOTS" + (f":{key}" if key else "") + "}}", d)
+        return section
+
+    parts = "\n".join(place(s) for s in body_html)
     return ("<!DOCTYPE html>\n<html lang='en'>\n<head>\n<meta charset='utf-8'>\n"
             f"<title>{html.escape(title)}</title>\n{head}\n<style>{_CSS}</style>\n</head>\n<body>\n"
             f"{parts}\n{script}\n</body>\n</html>\n")
@@ -572,7 +583,10 @@ def study_report_html(folder: Path) -> str:
 
 # the panels a side-by-side report shows for each run (the first signal of a PANELS entry): tracking,
 # forces, the slave's effort and, over a link, the channel's energy and the passivity layers
-SIDE_BY_SIDE_PANELS = ("x_m", "e", "f_h", "tau_s", "E_channel", "E_in_m", "pc_m", "pc_s")
+SIDE_BY_SIDE_PANELS = {"x_m": "Positions", "e": "Tracking error e", "f_h": "Forces",
+                       "tau_s": "Slave control tau_s", "E_channel": "Channel energy E_channel",
+                       "E_in_m": "Passivity layer energies", "pc_m": "Master passivity force pc_m",
+                       "pc_s": "Slave passivity pc_s, drift"}
 
 
 def _side_runs(folder: Path, held) -> tuple[str, dict]:
@@ -596,12 +610,22 @@ def _side_runs(folder: Path, held) -> tuple[str, dict]:
     return ("channel", chan) if chan else ("", {})
 
 
-def _side_metrics_html(runs: dict, table_id: str) -> str:
-    """One row per metric, one column per run (the exact value in ``data-value``), with units."""
+# the rows of the table above each group's plots (every metric is in the table below them)
+SIDE_HEADLINE = ("rms_pos_error", "max_pos_error", "rms_force_error", "max_force_error", "peak_tau_s",
+                 "chattering_tau_s", "n_contacts", "verdict", "diverged")
+SIDE_HEADLINE_CHANNEL = ("rms_pos_error_steady", "rms_force_error_steady", "max_force_error",
+                         "min_E_channel", "E_passivity", "passivity_active_fraction", "max_drift", "verdict",
+                         "diverged")
+
+
+def _side_metrics_html(runs: dict, table_id: str, keys=None) -> str:
+    """One row per metric (``keys``, default every one), one column per run (the exact value in
+    ``data-value``), with units."""
     ndof = any(r["settings"].get("family") == "ndof" for r in runs.values())
     units = metric_units(ndof)
-    keys = list(dict.fromkeys(k for r in runs.values() for k in r["metrics"]
-                              if k not in ("settings", "scenario", "versions", "non_finite")))
+    every = list(dict.fromkeys(k for r in runs.values() for k in r["metrics"]
+                               if k not in ("settings", "scenario", "versions", "non_finite")))
+    keys = every if keys is None else [k for k in keys if k in every]
     heads = "".join(f"<th>{html.escape(n)}</th>" for n in runs)
     rows = "".join(
         f"<tr><td>{html.escape(k)}</td>"
@@ -626,19 +650,20 @@ def _side_figures(runs: dict, group: str, width: int = 1050):
     panels = {}
     for n, r in runs.items():
         for title, ylabel, cols in panel_signals(list(r["traj"].signals), ndof):
-            if not any(_matches(b, cols) for b in SIDE_BY_SIDE_PANELS):
+            short = next((t for b, t in SIDE_BY_SIDE_PANELS.items() if _matches(b, cols)), None)
+            if short is None:
                 continue
-            panels.setdefault(title, (ylabel, {}))[1][n] = cols
+            panels.setdefault(title, (ylabel, short, {}))[2][n] = cols
     order = [t for t, *_ in PANELS]
     grid = []
     w = max(250, width // max(1, len(runs)))
     for title in sorted(panels, key=lambda t: order.index(t) if t in order else len(order)):
-        ylabel, by_run = panels[title]
+        ylabel, short, by_run = panels[title]
         y_range = DataRange1d()
         row = []
         for n in runs:
             cols = by_run.get(n, [])
-            f = figure(title=f"{n}: {title.split(';')[0].split(' (')[0]}", width=w, height=230,
+            f = figure(title=f"{n}: {short}", width=w, height=230,
                        x_range=x_range, y_range=y_range, x_axis_label="time [s]", y_axis_label=ylabel,
                        tools="pan,xwheel_zoom,box_zoom,reset,save", name=f"side:{group}:{n}:{title}")
             for i, c in enumerate(cols):
@@ -649,6 +674,8 @@ def _side_figures(runs: dict, group: str, width: int = 1050):
                                                 *((c, f"@{{{c}}}{{0.0000g}}") for c in cols)],
                                       mode="vline"))
                 f.legend.orientation = "horizontal"
+                f.legend.ncols = min(len(cols), 3)          # five energies wrap, within the figure
+                f.legend.label_text_font_size = "9pt"
                 f.legend.click_policy = "hide"
                 f.add_layout(f.legend[0], "below")
             row.append(f)
@@ -660,7 +687,7 @@ def side_by_side_report_html(folder: Path) -> str:
     """The report of a ``uwteleop reproduce`` folder (the three scenarios side by side) or a
     ``reproduce --channel`` folder (per scenario: raw, wave variables, TDPA side by side): metrics
     tables with one column per run and the runs' plots in columns, on shared axes."""
-    from bokeh.layouts import column, gridplot
+    from bokeh.layouts import gridplot
 
     from .io.files import _folder_of
 
@@ -688,20 +715,24 @@ def side_by_side_report_html(folder: Path) -> str:
                 + " The figures of a row share their axes; each run's full report: "
                 "<code>uwteleop report DIR/RUN</code>.</p>",
                 _text_details(folder, "metrics.md", held)]
-        plots = []
+        plots = {}
+        headline = SIDE_HEADLINE_CHANNEL if kind == "channel" else SIDE_HEADLINE
         for g, (title, names) in enumerate(groups.items()):
             sub = {n: runs[n] for n in names}
             diverged = [n for n, r in sub.items() if r["traj"].diverged]
             banner = (f"<p class='diverged'><b>Diverged:</b> {html.escape(', '.join(diverged))}; their "
                       "plots show the samples computed before.</p>" if diverged else "")
-            body.append(f"<h2 id='group-{g}'>{html.escape(title)}</h2>{banner}"
-                        + _side_metrics_html(sub, f"metrics-{g}" if len(groups) > 1 else "metrics"))
+            full = _side_metrics_html(sub, f"metrics-{g}" if len(groups) > 1 else "metrics")
             grid = _side_figures(sub, str(g))
             if grid:
-                plots.append(gridplot(grid, toolbar_location="right"))
-        body.append("<h2>Time series</h2><p>One row per quantity, one column per run; drag to pan, wheel "
-                    "to zoom the time axis (all panels follow), click a legend entry to hide its curve."
-                    "</p>{{PLOTS}}")
+                plots[f"g{g}"] = gridplot(grid, toolbar_location="right")
+            body.append(
+                f"<h2 id='group-{g}'>{html.escape(title)}</h2>{banner}"
+                + _side_metrics_html(sub, f"headline-{g}", keys=headline)
+                + ("<p>One row per quantity, one column per run; drag to pan, wheel to zoom the time "
+                   "axis (all panels follow), click a legend entry to hide its curve.</p>"
+                   f"{{{{PLOTS:g{g}}}}}" if grid else "")
+                + f"<details><summary>every metric of the {len(sub)} runs</summary>{full}</details>")
         body.append("<h2>Configurations</h2>" + "".join(
             f"<details><summary>{html.escape(n)}/config.toml</summary><pre id='config-toml-"
             f"{html.escape(n)}'>{html.escape(r['toml_text'])}</pre></details>" for n, r in runs.items()))
@@ -709,7 +740,7 @@ def side_by_side_report_html(folder: Path) -> str:
         if all(v == recorded[0][1] for _, v in recorded):
             recorded = [(f"recorded with the results (all {len(runs)} runs)", recorded[0][1])]
         body.append("<h2>Versions</h2>" + _versions_html(recorded))
-        return _page(f"uwteleop reproduce {folder.name}", body, column(*plots))
+        return _page(f"uwteleop reproduce {folder.name}", body, plots)
 
 
 @contextlib.contextmanager
