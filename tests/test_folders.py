@@ -471,3 +471,37 @@ def test_report_of_a_sub_run_uses_the_reproduce_folders_lock_and_manifest(bokeh,
     assert not (out / "free" / MANIFEST).exists()
     assert cli(["reproduce", "--out", out, "--force", *TINY2], capsys)[0] == 0
     assert not (out / "free" / "report.html").exists()          # the tool's, so --force removed it
+
+
+def test_a_signal_during_a_write_waits_until_the_file_and_its_entry_agree(tmp_path, monkeypatch):
+    """SIGTERM arriving while a file is written (here: from inside the write itself) stops the command
+    only after the file is whole, renamed and listed: no .tmp left, no file without its entry."""
+    import signal
+
+    from uwteleop.errors import Interrupted
+    from uwteleop.io import files as F
+
+    real = F._write_at_now
+
+    def write_and_get_a_signal(dir_fd, name, data, shown):
+        if name == "big.bin":
+            os.kill(os.getpid(), signal.SIGTERM)          # held back: delivered after the with block
+        return real(dir_fd, name, data, shown)
+
+    from uwteleop._signals import handler
+
+    monkeypatch.setattr(F, "_write_at_now", write_and_get_a_signal)
+    old = signal.signal(signal.SIGTERM, handler)              # the command line's handler
+    out = tmp_path / "o"
+    try:
+        with F.output_scope():
+            F.prepare_out_dir(out)
+            with pytest.raises(Interrupted):
+                F.atomic_write_bytes(out / "big.bin", b"x" * (1 << 20))
+                pytest.fail("the signal was not delivered after the write")
+            doc = manifest(out)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert (out / "big.bin").read_bytes() == b"x" * (1 << 20)
+    assert doc["files"]["big.bin"]["sha256"] == hashlib.sha256(b"x" * (1 << 20)).hexdigest()
+    assert not list(out.rglob("*.tmp"))

@@ -100,10 +100,6 @@ def _one_line(text) -> str:
     return "; ".join(line.strip() for line in str(text).splitlines() if line.strip())
 
 
-def _raise_interrupted(signum, frame):
-    raise Interrupted(signum)
-
-
 def _redeliver_unraisable(hook):
     """An ``sys.unraisablehook`` for the command's run: a signal's exception (KeyboardInterrupt,
     :class:`Interrupted`) that landed inside a finalizer (an object's ``__del__``, where Python can only
@@ -122,20 +118,23 @@ def _redeliver_unraisable(hook):
 
 @contextlib.contextmanager
 def _signals():
-    """SIGTERM raises :class:`Interrupted` (SIGINT raises KeyboardInterrupt already) while a command
-    runs in the main thread; the previous handlers come back after.  A signal that interrupts a
+    """SIGTERM raises :class:`Interrupted` and SIGINT KeyboardInterrupt while a command runs in the
+    main thread (:func:`uwteleop._signals.handler`: not while a file and its manifest entry are being
+    written, but right after); the previous handlers come back after.  A signal that interrupts a
     finalizer is delivered again (:func:`_redeliver_unraisable`)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    from .._signals import handler
+
     old_hook = sys.unraisablehook
     sys.unraisablehook = _redeliver_unraisable(old_hook)
-    old = signal.signal(signal.SIGTERM, _raise_interrupted)
+    old = signal.signal(signal.SIGTERM, handler)     # raises, or waits for a file being written
     old_int = signal.getsignal(signal.SIGINT)
     if old_int is signal.SIG_IGN or old_int is None:
         old_int = None
     else:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, handler)
     try:
         yield
     finally:

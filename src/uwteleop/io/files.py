@@ -285,25 +285,42 @@ def read_manifest(folder: str | Path, dir_fd: int | None = None) -> dict:
 
 
 def _write_file(path: Path, data: bytes) -> None:
-    """Temporary file in the same folder, fsync, atomic rename (no manifest bookkeeping)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)      # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    """Temporary file in the same folder, fsync, atomic rename (no manifest bookkeeping); SIGINT and
+    SIGTERM wait until it is done (:func:`_signals_deferred`)."""
+    with _signals_deferred():
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, 0o666 & ~_UMASK)      # mkstemp makes 0600; give the file the usual mode
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
+
+
+def _signals_deferred():
+    """SIGINT and SIGTERM wait until the file (and its manifest entry) is whole (:mod:`uwteleop._signals`:
+    a signal between making the temporary file and the ``try`` that removes it left a ``.tmp``,
+    seen once in the hostile suite's SIGTERM-during-a-study case)."""
+    from .._signals import deferred
+
+    return deferred()
 
 
 def _write_at(dir_fd: int, name: str, data: bytes, shown: str) -> None:
     """:func:`_write_file` relative to the folder ``dir_fd``: a new temporary file (``O_EXCL``,
-    ``O_NOFOLLOW``), fsync, ``rename`` over ``name`` (a link named ``name`` is replaced, not followed).
-    OSError carries ``shown`` as its file name."""
+    ``O_NOFOLLOW``), fsync, ``rename`` over ``name`` (a link named ``name`` is replaced, not followed),
+    with SIGINT/SIGTERM deferred until it is done (:func:`_signals_deferred`).  OSError carries
+    ``shown`` as its file name."""
+    with _signals_deferred():
+        _write_at_now(dir_fd, name, data, shown)
+
+
+def _write_at_now(dir_fd: int, name: str, data: bytes, shown: str) -> None:
     for _ in range(100):
         tmp = f".{name}.{secrets.token_hex(4)}.tmp"
         try:
@@ -361,21 +378,24 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     # the manifest first: if it cannot be written (disk full) nothing is; if the file then cannot be,
     # the entry goes back.  A file is never on disk without its entry (an entry whose file is absent,
     # or holds other content, protects that file: --force leaves it alone).
-    before = folder.files.get(rel)
-    folder.files[rel] = dict(sha256=hashlib.sha256(data).hexdigest(), bytes=len(data))
-    try:
-        folder.save_manifest()
-        folder.write(rel, data)
-    except BaseException:
-        if before is None:
-            folder.files.pop(rel, None)
-        else:
-            folder.files[rel] = before
-        with contextlib.suppress(OSError):
+    # SIGINT/SIGTERM wait until the file and its entry agree (a signal between the write and the
+    # bookkeeping would leave a whole file the manifest does not list)
+    with _signals_deferred():
+        before = folder.files.get(rel)
+        folder.files[rel] = dict(sha256=hashlib.sha256(data).hexdigest(), bytes=len(data))
+        try:
             folder.save_manifest()
-        raise
-    folder.claimed.discard(rel)
-    folder.wrote = True
+            folder.write(rel, data)
+        except BaseException:
+            if before is None:
+                folder.files.pop(rel, None)
+            else:
+                folder.files[rel] = before
+            with contextlib.suppress(OSError):
+                folder.save_manifest()
+            raise
+        folder.claimed.discard(rel)
+        folder.wrote = True
     return path
 
 
