@@ -6,10 +6,13 @@ and the last bits depend on the CPU's vector features, the libm and the numpy bu
 on one AMD EPYC where another machine printed 5.53 N).  Recording them makes such a difference
 explainable after the fact.
 
-    versions()  ->  {"uwteleop", "python", "numpy", "scipy", "numba", ["pinocchio", "control", "bokeh",
-                     "xarray"] if imported, "machine", "cpu", "numpy_simd", [OPENBLAS_CORETYPE, ...]}
+    versions()  ->  {"uwteleop", "python", "numpy", "scipy", "numba", ["pinocchio", "control"] if the
+                     process imported them, "machine", "cpu", "numpy_simd", [OPENBLAS_CORETYPE, ...]}
+    versions(optional=(), installed=("xarray", ...))  ->  the same with the named distributions'
+                     installed versions (a study: the same keys whatever the process imported before,
+                     so two runs of one study give identical datasets)
 
-Every value is a string (a version, a name, or "not imported"/"unknown" never: absent keys are absent).
+Every value is a string; a library that is absent is left out.
 """
 
 from __future__ import annotations
@@ -20,12 +23,14 @@ import sys
 
 __all__ = ["versions", "cpu_model"]
 
-# optional libraries: recorded when the process has imported them (a 1-DOF run never imports
-# pinocchio, so importing it here would only cost time and say nothing about the result)
-_OPTIONAL = ("pinocchio", "control", "bokeh", "xarray", "h5netcdf", "dask")
-# environment variables that change numerical results on the same machine
-_ENV = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "NUMBA_DISABLE_JIT", "NUMBA_CPU_NAME",
-        "OMP_NUM_THREADS")
+# optional libraries of a run's numerics: recorded when the process has imported them (a 1-DOF run
+# never imports pinocchio, so importing it here would only cost time and say nothing about the result)
+_OPTIONAL = ("pinocchio", "control")
+# distribution names where they differ from the module's
+_DIST = {"pinocchio": "pin"}
+# environment variables that change numerical results on the same machine (not OMP_NUM_THREADS:
+# Dask's LocalCluster sets it in this process, and the loops are single-threaded)
+_ENV = ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "NUMBA_DISABLE_JIT", "NUMBA_CPU_NAME")
 
 
 def cpu_model() -> str:
@@ -55,8 +60,11 @@ def _numpy_simd() -> str:
     return " ".join([*base, *have]) or "none"
 
 
-def versions() -> dict[str, str]:
-    """The versions of the software in this process and the machine it runs on (see the module)."""
+def versions(optional=_OPTIONAL, installed=()) -> dict[str, str]:
+    """The versions of the software in this process and the machine it runs on (see the module):
+    ``optional`` libraries if imported, ``installed`` ones if installed (no import)."""
+    import importlib.metadata
+
     import numba
     import numpy
     import scipy
@@ -65,10 +73,15 @@ def versions() -> dict[str, str]:
 
     out = {"uwteleop": __version__, "python": platform.python_version(), "numpy": numpy.__version__,
            "scipy": scipy.__version__, "numba": numba.__version__}
-    for name in _OPTIONAL:
+    for name in optional:
         mod = sys.modules.get(name)
         if mod is not None and isinstance(getattr(mod, "__version__", None), str):
             out[name] = mod.__version__
+    for name in installed:
+        try:
+            out[name] = importlib.metadata.version(_DIST.get(name, name))
+        except importlib.metadata.PackageNotFoundError:
+            pass
     out.update(machine=platform.machine() or "unknown", cpu=cpu_model(), numpy_simd=_numpy_simd())
     for var in _ENV:
         if os.environ.get(var):

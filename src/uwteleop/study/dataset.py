@@ -93,8 +93,12 @@ def merge_chunks(spec: StudySpec, chunks: list[dict], chatter_threshold: float):
         n_runs=spec.n_runs, seed=-1 if spec.seed is None else spec.seed,
         parameters=json.dumps(list(spec.params)), metric_names=json.dumps(metric_names),
         chatter_threshold=float(chatter_threshold), uwteleop_version=__version__,
-        # the process that merged the chunks (a remote cluster's workers are not asked)
-        versions=json.dumps(versions()),
+        # the process that merged the chunks (a remote cluster's workers are not asked); the same keys
+        # whatever this process imported before (installed versions), so a study's dataset is the same
+        # computed in-process, on a LocalCluster or resumed
+        versions=json.dumps(versions(optional=(), installed=(
+            "xarray", "h5netcdf", "dask", "distributed",
+            *(("pinocchio",) if spec.family == "ndof" else ())))),
         stability_codes="0 smooth, 1 chatters (chattering_ratio > chatter_threshold), 2 diverges, "
                         "3 unknown (chattering_ratio undefined)",
         verdict_codes=VERDICT_CODES_TEXT,
