@@ -3,7 +3,8 @@
 Every file of a result is written to a temporary file in its folder, flushed to disk (``fsync``) and
 renamed into place, so a reader never sees half a file and an interrupted command leaves the previous
 file whole.  Every command that writes a folder (``run``, ``reproduce``, ``analyze``, ``compare``,
-``sweep``, ``montecarlo``) prepares it with :func:`prepare_out_dir`, which
+``sweep``, ``montecarlo``, ``serve --out``) prepares it with :func:`prepare_out_dir` (``report``, which
+writes into an existing folder, holds it with :func:`hold_folder`), which
 
 - refuses a folder that already holds files unless the user says to write over it (``--force``) or,
   for a study, to continue it (``--resume``);
