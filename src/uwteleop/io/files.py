@@ -46,7 +46,23 @@ from ..errors import ConfigError
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "prepare_out_dir", "precheck_out_dir",
            "hold_folder", "read_in_folder", "output_scope", "MANIFEST",
-           "LOCK", "read_manifest", "claim", "file_sha256", "LinkInFolder"]
+           "LOCK", "read_manifest", "claim", "file_sha256", "LinkInFolder", "check_data_file"]
+
+def check_data_file(path) -> os.stat_result:
+    """The stat of a data file about to be loaded, or :class:`~uwteleop.errors.DataFileError` naming the
+    file and why it cannot be one: missing or unreadable, not a regular file, empty."""
+    from ..errors import DataFileError
+
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise DataFileError(path, exc.strerror or str(exc)) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise DataFileError(path, "not a regular file")
+    if st.st_size == 0:
+        raise DataFileError(path, "the file is empty")
+    return st
+
 
 MANIFEST = ".uwteleop-manifest.json"
 LOCK = ".uwteleop.lock"

@@ -16,7 +16,7 @@ from .._version import __version__
 from ..config.kinds import config_class
 from ..engine import log as L
 from ..system import Config
-from .files import atomic_write_bytes
+from .files import atomic_write_bytes, check_data_file
 
 __all__ = ["Trajectory"]
 
@@ -231,20 +231,8 @@ class Trajectory:
             format or version), or inconsistent (a signal whose length differs from ``t``'s); the
             message names the file and the reason.
         """
-        import os
-        import stat
-
-        from ..errors import DataFileError
-
         path = Path(path)
-        try:
-            st = os.stat(path)
-        except OSError as exc:
-            raise DataFileError(path, exc.strerror or str(exc)) from None
-        if not stat.S_ISREG(st.st_mode):
-            raise DataFileError(path, "not a regular file")
-        if st.st_size == 0:
-            raise DataFileError(path, "the file is empty")
+        check_data_file(path)
         return cls._from_npz(path, path)
 
     @classmethod

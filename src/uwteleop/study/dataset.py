@@ -14,7 +14,7 @@ from ..engine import log as L
 from .._version import __version__
 from ..errors import ConfigError
 from ..provenance import versions
-from ..io.files import atomic_write_bytes
+from ..io.files import atomic_write_bytes, check_data_file
 from .._extras import require
 from ..config.kinds import config_class
 from . import members
@@ -135,23 +135,13 @@ def load_study(path, _source=None):
     require("studies", "uwteleop.study.load_study")
     import xarray as xr
 
-    import os
-    import stat
-
     from ..errors import DataFileError
 
     path = Path(path)
     if _source is None:
         if path.is_dir():
             path = path / "study.nc"
-        try:
-            st = os.stat(path)
-        except OSError as exc:
-            raise DataFileError(path, exc.strerror or str(exc)) from None
-        if not stat.S_ISREG(st.st_mode):
-            raise DataFileError(path, "not a regular file")
-        if st.st_size == 0:
-            raise DataFileError(path, "the file is empty")
+        check_data_file(path)
     try:
         with xr.open_dataset(path if _source is None else _source, engine="h5netcdf") as ds:
             ds = ds.load()
