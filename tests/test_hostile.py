@@ -223,6 +223,8 @@ NDOF_BAD_VALUES = [
     ("asmc.robust", "leakage", "must be one of"), ("asmc.dead_zone", "0", "must be > 0"),
     ("asmc.sigma", "-1", "must be > 0"), ("asmc.sigma", "5000", r"must be < 1 / \(sim.T max\(asmc.Gamma\)\)"),
     ("asmc.eta_max", "[1, 1]", "array of 3"), ("asmc.sigma_eta", "0", "must be > 0"),
+    ("asmc.v_limit_scale", "-1", "must be >= 0"), ("asmc.v_limit_scale", "nan", "finite"),
+    ("sensors.encoder_linear", "-1e-5", "must be >= 0"), ("sensors.encoder_linear", "nan", "finite"),
 ]
 # the 6-D loop's keys (issue 12: master, mapping scales, clutch, adaptation scaling) on a 6-D scenario
 POSE_BAD_VALUES = [
@@ -242,6 +244,10 @@ CASES.append(Case("pose-run-actuator-bandwidth-beyond-rk4",
                   ["run", "alpha5-free", "--out", "r", "--set", "slave.actuator=first_order", "--set",
                    "slave.actuator_bandwidth=1e6", *TINY],
                   match=r"slave.actuator_bandwidth = 1e\+06 Hz: must be <="))
+# the reference-rate governor is built for 3-axis tasks: a 6-D run refuses it before running
+CASES.append(Case("pose-run-v-limit-scale-refused",
+                  ["run", "alpha5-free", "--out", "r", "--set", "asmc.v_limit_scale=1", *TINY],
+                  match=r"asmc.v_limit_scale = 1.0: .*3-axis position tasks only.*set it to 0"))
 for key, value, why in BAD_VALUES[::3]:
     CASES.append(Case(f"run-set-{key}={value}", ["run", "free", "--out", "r/new", "--set", f"{key}={value}"],
                       match=why,
