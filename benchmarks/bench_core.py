@@ -93,19 +93,20 @@ def main() -> None:
         runs.append(time.perf_counter() - t0)
     bare = statistics.median(subprocess_seconds("import uwteleop") for _ in range(3))
 
-    # the real-time controller object, called from Python as a user's loop would
-    from uwteleop.realtime import TeleopController
+    # the two site controllers, called from Python as a user's loop would (zero-delay, in process)
+    from uwteleop.deploy import MasterController, SlaveController
 
-    ctl = TeleopController(cfg)
     meas = [tuple(float(a_[k]) for a_ in (tr_["x_m"], tr_["v_m"], tr_["a_m"], tr_["f_h"], tr_["x_s"],
                                           tr_["v_s"], tr_["f_s"]))
             for tr_ in [uwteleop.simulate("contact")] for k in range(2000)]
-    ctl.step(*meas[0])
     step_times = []
     for _ in range(5):
+        m, s = MasterController(cfg).activate(), SlaveController(cfg).activate()
+        to_m = None
         t0 = time.perf_counter()
-        for y in meas:
-            ctl.step(*y)
+        for k, (x_m, v_m, a_m, f_h, x_s, v_s, f_s) in enumerate(meas):
+            _, to_s = m.update(k * 1e-3, x_m, v_m, f_h, to_m, a_m)
+            _, to_m = s.update(k * 1e-3, x_s, v_s, f_s, to_s)
         step_times.append((time.perf_counter() - t0) / len(meas))
     rt_step = statistics.median(step_times)
 
@@ -132,7 +133,7 @@ def main() -> None:
               f"| `import uwteleop` alone (median of 3) | {bare:.2f} |",
               f"| JIT compile + first run, cold cache | {cold:.2f} |",
               f"| JIT load + first run, cached | {cached:.2f} |",
-              f"| `TeleopController.step` from Python, per call | {rt_step * 1e6:.1f} us |",
+              f"| both sites' `update` from Python (master + slave), per sample | {rt_step * 1e6:.1f} us |",
               "", "## Accuracy of the defaults (contact, 10 s)", "",
               f"- max |x_s(substeps=1) - x_s(substeps=16)| = {sub_err:.2e} m "
               f"(tracking error max {a.metrics['max_pos_error']:.2e} m)",

@@ -246,7 +246,7 @@ def test_the_compiled_closure_holds_the_compiled_modules_and_what_they_import():
     applying = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")
                 if p.name != "_jit.py" and _applies_a_compiler(ast.parse(p.read_text()))}
     assert {"engine/step.py", "ndof/rbd.py", "blocks/slave.py", "engine/batch.py", "analysis/metrics.py",
-            "ndof/hydro.py", "ndof/plant.py", "realtime.py", "deploy/site.py"} <= applying
+            "ndof/hydro.py", "ndof/plant.py", "deploy/site.py"} <= applying
     assert applying <= closure, applying - closure
     assert {"_jit.py", "system.py", "blocks/_layout.py", "engine/log.py"} <= closure
     for outside in ("app.py", "htmlreport.py", "config_docs.py", "compare.py", "scenarios.py",

@@ -1,23 +1,35 @@
-"""The controller object for a user's own loop reproduces the simulated controller sample by sample."""
+"""uwteleop.realtime: the site controllers for a user's own loop; the old unchecked controller is gone."""
 
-import numpy as np
+import math
+
+import pytest
 
 import uwteleop
-from uwteleop.realtime import TeleopController
+from uwteleop import realtime
+from uwteleop.deploy import MasterController, SlaveController
 
 
-def test_step_replays_the_simulation_exactly():
-    """Feed the logged measurements of a run to the controller object: its commands equal the logged
-    u_m and tau_s bit for bit (it is the same compiled code with the same state)."""
-    traj = uwteleop.simulate("intermittent", **{"sim.t_final": 2.0})
-    ctl = TeleopController(traj.config)
-    u, tau = [], []
-    for k in range(traj.t.size):
-        um, ts = ctl.step(*(traj[n][k] for n in ("x_m", "v_m", "a_m", "f_h", "x_s", "v_s", "f_s")))
-        u.append(um)
-        tau.append(ts)
-    np.testing.assert_array_equal(np.array(u), traj["u_m"])
-    np.testing.assert_array_equal(np.array(tau), traj["tau_s"])
-    assert ctl.estimates["alpha_hat"] != list(traj.config.asmc.alpha_hat0)
-    ctl.reset()
-    assert ctl.estimates["alpha_hat"] == list(traj.config.asmc.alpha_hat0)
+def test_the_removed_controller_says_what_to_use_instead():
+    """The old one-object controller (no input checks, no limits, no fault state) is refused at import
+    with a message naming the site controllers, not with a bare AttributeError."""
+    with pytest.raises(ImportError, match="MasterController.*SlaveController"):
+        from uwteleop.realtime import TeleopController  # noqa: F401
+    with pytest.raises(AttributeError, match="no attribute 'Nothing'"):
+        realtime.Nothing  # noqa: B018
+
+
+def test_the_site_controllers_replace_it_where_it_failed():
+    """What the removed controller did wrong, done right by the re-exported site controllers: a NaN
+    measurement faults (zero command, not a poisoned state) and a forged force of -1e9 N is refused,
+    never commanded (the issue's two cases)."""
+    cfg = uwteleop.Config()
+    m, s = realtime.MasterController(cfg).activate(), realtime.SlaveController(cfg).activate()
+    assert realtime.MasterController is MasterController and realtime.SlaveController is SlaveController
+    tau, to_m = s.update(0.0, 0.0, 0.0, math.nan)
+    assert s.fault is not None and "f_s" in s.fault and math.isfinite(tau) and abs(tau) <= 1000.0
+    u, _ = m.update(0.0, 0.0, 0.0, 0.0, None)
+    s2 = realtime.SlaveController(cfg).activate()
+    s2.update(0.0, 0.0, 0.0, -1e9)
+    u2, _ = m.update(1e-3, 0.0, 0.0, 0.0, s2.update(1e-3, 0.0, 0.0, -1e9)[1])
+    assert s2.fault is not None and "f_s" in s2.fault
+    assert m.fault is not None and math.isfinite(u2) and abs(u2) <= 500.0

@@ -8,5 +8,5 @@
 - :mod:`.log` — the logged signals' columns;
 - :mod:`.settings` — ``[sim]``.
 
-The real-time controllers (:mod:`uwteleop.realtime`) run the same compiled controller steps.
+The deployed site controllers (:mod:`uwteleop.deploy`) run the same compiled controller blocks.
 """

@@ -7,8 +7,8 @@ Per control period k, in the order of the block diagram (DESIGN.md):
       -> master controller (DOB + force reflection)  -> slave controller (ASMC)
       -> hold u_m, tau_s -> integrate the plant over [t_k, t_k + T] by RK4 substeps -> log
 
-The single run (:mod:`.single`), the batch (:mod:`.batch`) and the real-time controllers
-(:mod:`uwteleop.realtime`) call these functions; tests prove them equal bit for bit.
+The single run (:mod:`.single`) and the batch (:mod:`.batch`) call these functions, the deployed sites
+(:mod:`uwteleop.deploy.site`) the same blocks; tests prove them equal bit for bit.
 
 Arguments, everywhere the same: ``x`` (4,) plant state [x_m, v_m, x_s, v_s]; ``zm``, ``zs``, ``zc``
 the controllers' and the channel's states; ``held`` (2,) [u_m, tau_s] of the last period; the blocks'
@@ -103,8 +103,8 @@ def control_sample(k, j_f, j_b, x_m, v_m, a_m, f_h, x_s, v_s, f_s, zm, zs, zc, k
     ideal channel (j_f = j_b = k) the master reflects f_s[k] and the slave tracks x_m[k]: the paper's
     perfect wire.  Returns (tau_m, u_m, d_hat, tau_s, e, phi, f_s_rx, x_m_rx, v_m_rx, a_m_rx).
 
-    The simulator and :mod:`uwteleop.realtime` call this, so a controller in a user's own loop is
-    the one that was simulated.
+    The simulator calls this; the deployed sites (:mod:`uwteleop.deploy.site`) call the same blocks,
+    so a controller in a user's own loop is the one that was simulated.
     """
     if kc[C.KC_WIRE] != 0.0:
         # the perfect wire: each site gets the other's sample as it is (the ports would copy it through
