@@ -33,6 +33,9 @@ the sample's compute time; n DOF: one column per joint or task axis, ``q_s_0 .. 
 ``metrics.json`` (tracking or force error over the link -- n DOF: of the task-space vectors, as the
 n-DOF simulator's metrics --, the simulator's errors for the same scenario and duration, loop period
 p50/p99/max, missed deadlines, messages sent/received/dropped/rejected/lost, the fault events).
+The trajectory is streamed while the loop runs (:class:`_Stream`: every 0.5 s from a thread), so that a
+crash or ``kill -9`` leaves every row up to the last half second; a clean end replaces it with the
+complete log.
 
 Exit codes: 0 the run completed (faults included: they are in the outputs), 2 a usage or start-up
 error (port in use, unreachable or silent peer, a peer that sends junk or another wire version, a peer
@@ -48,6 +51,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -171,6 +175,11 @@ class _Family:
 
     def finish(self, log: np.ndarray) -> None:
         """Complete the log after the loop (the n-DOF sites defer their per-joint columns)."""
+        self.fill_rows(log, 0, log.shape[0])
+
+    def fill_rows(self, log: np.ndarray, start: int, stop: int) -> None:
+        """Complete the rows start .. stop - 1 of the log (the loop has written them): nothing to do for
+        1 DOF; n DOF: the per-joint and task-space columns (:meth:`_Ndof.bind`)."""
         return None
 
 
@@ -324,10 +333,10 @@ class _Ndof(_Family):
                 t, q, v, f, cmd = last[0]
                 rows.append((t, _snap(q), _snap(v), _snap(f), _snap(cmd), ctl.x_d.copy()))
 
-            def fill(log):
+            def fill(log, start, stop):
                 # x_d: the reference the ASMC used, x_s0 + k_pos (x_m - x_m0), or the reference filter's
                 # after a (re)start until it has caught up (ndof_site)
-                for row, (t, q, v, f, cmd, x_d) in zip(log, rows, strict=True):
+                for row, (t, q, v, f, cmd, x_d) in zip(log[start:stop], rows[start:stop], strict=True):
                     row[0] = t
                     row[1:1 + 6 * n] = np.concatenate([cols(q), cols(v), cols(f), task(q, v), x_d,
                                                        cols(cmd)])
@@ -343,12 +352,12 @@ class _Ndof(_Family):
                 t, q, v, f, a, cmd = last[0]
                 rows.append((t, _snap(q), _snap(v), _snap(f), _snap(a), _snap(cmd), ctl._f_s.copy()))
 
-            def fill(log):
-                for row, (t, q, v, f, a, cmd, f_s) in zip(log, rows, strict=True):
+            def fill(log, start, stop):
+                for row, (t, q, v, f, a, cmd, f_s) in zip(log[start:stop], rows[start:stop], strict=True):
                     row[0] = t
                     row[1:1 + 7 * n] = np.concatenate([cols(q), cols(v), cols(a), cols(f), task(q, v),
                                                        f_s, cols(cmd)])
-        self.finish = fill
+        self.fill_rows = fill
         return step, log
 
     def fault_code(self) -> int:
@@ -529,8 +538,9 @@ def _sleep_until(deadline: float, spin: float) -> None:
             time.sleep(rem - spin)
 
 
-def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, first_msg=None):
-    """The real-time loop of one site; fills ``log`` (n, columns).  Returns (n_done, missed, events)."""
+def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, first_msg=None, stream=None):
+    """The real-time loop of one site; fills ``log`` (n, columns), telling ``stream`` (a :class:`_Stream`,
+    or None) how many rows are finished.  Returns (n_done, missed, events)."""
     site = fam.site
     events = []
     last_fault = None
@@ -597,7 +607,87 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
             deadline += skipped * T
         prev = start
         k += 1
+        if stream is not None:
+            stream.done = k
     return k, missed, events
+
+
+# --------------------------------------------------------------------------------------------------
+# the log, streamed
+# --------------------------------------------------------------------------------------------------
+STREAM_EVERY = 0.5            # s between the writer thread's appends to trajectory.csv
+STREAM_CHUNK = 10             # rows formatted at a time, the GIL given up between chunks
+STREAM_PAUSE = 2e-4           # s the writer sleeps between chunks (the loop takes the GIL meanwhile)
+
+
+def _csv_rows(rows: np.ndarray, i_fault: int) -> str:
+    """CSV lines of log rows: every float by ``repr`` (it reads back to the same float), the fault code
+    as an integer."""
+    return "".join(",".join(repr(float(v)) if i != i_fault else str(int(v)) for i, v in enumerate(r)) + "\n"
+                   for r in rows)
+
+
+class _Stream:
+    """``trajectory.csv`` appended to while the loop runs, from a thread, so that a crash or ``kill -9``
+    leaves every half second up to the last.  Every :data:`STREAM_EVERY` s the thread completes and
+    formats the rows the loop has finished since (``done``, set by the loop: an int, no lock, no queue:
+    the loop never waits for it), :data:`STREAM_CHUNK` rows at a time with a :data:`STREAM_PAUSE` sleep
+    between (formatting holds the GIL; the pauses keep the loop's wait for it to about a chunk's
+    0.1-0.3 ms), then writes them in one write, flushes and fsyncs.  A write error (disk full) stops
+    the stream with a message, never the loop.  ``close`` writes the rest; at a clean end the complete
+    log replaces the file (``_write``: the same lines)."""
+
+    def __init__(self, path: Path, fam: _Family, log: np.ndarray, site: str):
+        from ..io.files import open_stream
+
+        self.fam, self.log, self.site = fam, log, site
+        self.done = 0                 # rows the loop has finished (written by the loop thread only)
+        self.written = 0
+        self.error = None
+        self._fh = open_stream(path)
+        self._fh.write((",".join(fam.columns) + "\n").encode())
+        self._fh.flush()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"uwteleop-{site}-log", daemon=True)
+        self._thread.start()
+
+    def _append(self) -> None:
+        """The rows finished since the last append, in one write (a kill leaves whole lines)."""
+        done, start = self.done, self.written
+        parts = []
+        while start < done:
+            stop = min(start + STREAM_CHUNK, done)
+            self.fam.fill_rows(self.log, start, stop)
+            parts.append(_csv_rows(self.log[start:stop], self.fam.fault_col))
+            start = stop
+            time.sleep(STREAM_PAUSE)
+        if parts:
+            self._fh.write("".join(parts).encode())
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self.written = done
+
+    def _run(self) -> None:
+        while not self._stop.wait(STREAM_EVERY):
+            try:
+                self._append()
+            except OSError as exc:
+                self.error = exc
+                _say(self.site, f"the streamed log stopped at row {self.written}: {exc.strerror or exc} "
+                                "(the loop goes on; the whole log is written at the end)")
+                return
+
+    def close(self) -> None:
+        """Stop the thread and write the rows not yet written."""
+        self._stop.set()
+        self._thread.join()
+        try:
+            if self.error is None:
+                self._append()
+        except OSError as exc:
+            self.error = exc
+        finally:
+            self._fh.close()
 
 
 def _percentiles(period: np.ndarray) -> dict:
@@ -636,17 +726,15 @@ def _yield_cpu() -> None:
 
 
 def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duration):
-    from ..io.files import atomic_write_text
+    from ..io.files import atomic_write_text, claim
 
     _yield_cpu()
 
     log = log[:n_done]
     fam.finish(log)
     i_fault = fam.fault_col
-    header = ",".join(fam.columns)
-    lines = [header] + [",".join(repr(float(v)) if i != i_fault else str(int(v)) for i, v in enumerate(r))
-                        for r in log]
-    atomic_write_text(out / "trajectory.csv", "\n".join(lines) + "\n")
+    claim(out / "trajectory.csv")                 # the streamed file (_Stream): replaced by the whole log
+    atomic_write_text(out / "trajectory.csv", ",".join(fam.columns) + "\n" + _csv_rows(log, i_fault))
     stats = ctl.stats
     lost = max(ctl._seq_in - stats["received"] - stats["dropped"], 0)
     compute = log[:, i_fault + 2]
@@ -678,7 +766,8 @@ def _setup(args, site):
             raise ConfigError(f"{opt} {value!r}: must be a finite number > 0")
     if not (math.isfinite(args.spin) and args.spin >= 0.0):
         raise ConfigError(f"--spin {args.spin!r}: must be a number >= 0 [us]")
-    out = prepare_out_dir(Path(args.out), args.force) if args.out else None
+    out = prepare_out_dir(Path(args.out), args.force, expected=("trajectory.csv", "metrics.json")) \
+        if args.out else None
     n = int(round(args.duration / cfg.sim.T))
     device = args.plant if site == "slave" else args.device
     fam = _family(site, cfg, limits, device, n, args.scenario)
@@ -692,6 +781,7 @@ def run_slave(args) -> int:
     sock = _open_socket(bind=listen)
     sig = _Signals()
     sig.install()
+    stream = None
     try:
         ctl, plant = fam.build()
         fam.warm_up()
@@ -702,12 +792,15 @@ def run_slave(args) -> int:
         plant.start()
         step, log_row = fam.bind(ctl, plant)
         log = np.zeros((n, len(fam.columns)))
+        stream = _Stream(out / "trajectory.csv", fam, log, "slave") if out is not None else None
         n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                       args.spin * 1e-6, sig, log)
+                                       args.spin * 1e-6, sig, log, stream=stream)
         plant.stop()
     finally:
         sock.close()
         sig.restore()
+        if stream is not None:
+            stream.close()
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
         _say("slave", f"wrote {out}/")
@@ -721,6 +814,7 @@ def run_master(args) -> int:
     sock = _open_socket(connect=peer)
     sig = _Signals()
     sig.install()
+    stream = None
     try:
         ctl, device = fam.build()
         fam.warm_up()
@@ -732,12 +826,15 @@ def run_master(args) -> int:
         device.start()
         step, log_row = fam.bind(ctl, device)
         log = np.zeros((n, len(fam.columns)))
+        stream = _Stream(out / "trajectory.csv", fam, log, "master") if out is not None else None
         n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                       args.spin * 1e-6, sig, log, first_msg=first)
+                                       args.spin * 1e-6, sig, log, first_msg=first, stream=stream)
         device.stop()
     finally:
         sock.close()
         sig.restore()
+        if stream is not None:
+            stream.close()
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
         _say("master", f"wrote {out}/")

@@ -46,7 +46,7 @@ from ..errors import ConfigError
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "prepare_out_dir", "precheck_out_dir",
            "hold_folder", "read_in_folder", "output_scope", "MANIFEST",
-           "LOCK", "read_manifest", "claim", "file_sha256", "LinkInFolder", "check_data_file"]
+           "LOCK", "read_manifest", "claim", "open_stream", "file_sha256", "LinkInFolder", "check_data_file"]
 
 def check_data_file(path) -> os.stat_result:
     """The stat of a data file about to be loaded, or :class:`~uwteleop.errors.DataFileError` naming the
@@ -419,6 +419,47 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """:func:`atomic_write_bytes` of ``text`` encoded as UTF-8."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def open_stream(path: str | Path):
+    """A new file at ``path`` to append to while a command runs (``uwteleop serve``'s trajectory, written
+    each second so that a crash or ``kill -9`` leaves what was logged): a binary file object opened
+    ``O_EXCL``, ``O_NOFOLLOW`` relative to the held folder (no link followed).  It is not in the
+    manifest while it grows: the command replaces it with :func:`claim` + :func:`atomic_write_bytes`
+    when it ends, and after a crash it is nobody's file, so ``--force`` leaves it alone.  A file of the
+    tool's, unchanged, at ``path`` is replaced; anyone else's is refused (ConfigError, as a write is).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is a file uwteleop did not write (or it was changed since).
+    OSError
+        The file cannot be created.
+    """
+    path = Path(path)
+    folder = _folder_of(path)
+    if folder is None:
+        return open(path, "xb")
+    rel = folder.rel(path)
+    if folder.lstat(rel) is not None:
+        if not folder.ours(rel):
+            raise ConfigError(f"{folder.label} {str(folder.root)!r}: {rel!r} is not a file uwteleop wrote "
+                              "(or it was changed since; a run that did not finish leaves its log "
+                              "there), so it is left alone; move it away or choose another folder")
+        folder.unlink(rel)
+        folder.files.pop(rel, None)
+        folder.save_manifest()
+    parts = _parts(rel)
+    dfd = _walk(folder.root_fd, parts[:-1], label=folder.label, root=folder.root)
+    try:
+        fd = os.open(parts[-1], os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666,
+                     dir_fd=dfd)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    finally:
+        os.close(dfd)
+    folder.claimed.add(rel)
+    return os.fdopen(fd, "wb")
 
 
 def claim(path: str | Path) -> None:
