@@ -165,3 +165,49 @@ def test_kill_9_of_both_sites_after_3_s_leaves_at_least_2_s_of_whole_rows(tmp_pa
     err = capsys.readouterr().err
     assert code == 2 and "trajectory.csv" in err and "left alone" in err, err
     assert (tmp_path / "s" / "trajectory.csv").read_bytes() == kept["s"]
+
+
+class _Flood:
+    """A socket that always has another datagram: a master of another family (an n-DOF hello with 3
+    joints) flooding a 1-DOF slave.  Counts the receives and the answers."""
+
+    def __init__(self, packet: bytes):
+        self.packet, self.recvs, self.sent = packet, 0, []
+
+    def recvfrom(self, size):
+        self.recvs += 1
+        return self.packet, ("127.0.0.1", 40000)
+
+    def sendto(self, data, addr):
+        self.sent.append((data, addr))
+
+
+def test_a_flood_cannot_stall_the_loop():
+    """An endless flood: every period takes exactly RECV_MAX datagrams and goes on (before, the loop
+    drained until the socket was empty, which an endless flood never is; 2000 queued packets stalled it
+    for 105 ms), the capped periods are counted, and the flooding master is answered once (its hello
+    3 times, as at start-up) once per ANSWER_EVERY = 0.5 s (once in the 0.1 s run), not per packet."""
+    from uwteleop import Config
+    from uwteleop.deploy import wire as W
+    from uwteleop.deploy.safety import SiteLimits
+
+    cfg = Config()
+    n = 100
+    fam = B._family("slave", cfg, SiteLimits.from_config(cfg), "sim", n, "free")
+    ctl, plant = fam.build()
+    ctl.activate()
+    step, log_row = fam.bind(ctl, plant)
+    codec = W.Codec(W.KIND_M2S, 3)
+    flood = _Flood(codec.encode(0, 0.0, W.FLAG_NDOF, *([0.0] * codec.n_values)))
+    log = np.zeros((n, len(fam.columns)))
+    t0 = time.monotonic()
+    done, missed, events, capped = B._loop(fam, ctl, step, log_row, flood, None, n, 1e-3, 2e-4,
+                                           B._Signals(), log)
+    elapsed = time.monotonic() - t0             # 0.1 s on time; longer on a loaded machine
+    assert done == n and capped == n
+    assert flood.recvs == n * B.RECV_MAX
+    answers = len(flood.sent) / 3
+    assert answers == int(answers) and 1 <= answers <= 1 + elapsed / B.ANSWER_EVERY
+    assert all(a == ("127.0.0.1", 40000) for _, a in flood.sent)
+    assert flood.sent[0][0] == fam.hello()
+    assert ctl.stats["received"] == 0 and ctl.stats["rejected"] == n * B.RECV_MAX

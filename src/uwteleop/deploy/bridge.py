@@ -15,9 +15,9 @@ Start-up: the slave binds and waits (``--wait`` s) for the master's hello (a mes
 number 0); it then starts its loop and answers every period.  The master sends hellos every 10 ms
 until the slave's first message *without* the fault flag, then starts its loop.  Each loop period:
 wait for the deadline (sleep, then spin the last ``--spin`` us), drain the socket into the controller
-(``receive``), read the device, ``update``, write the command, send the message, log.  A period
-whose work ends after the next deadline skips to the first deadline ahead (never a burst of
-back-to-back periods); the skipped deadlines count as missed.  The controller
+(``receive``; at most :data:`RECV_MAX` datagrams), read the device, ``update``, write the command,
+send the message, log.  A period whose work ends after the next deadline skips to the first
+deadline ahead (never a burst of back-to-back periods); the skipped deadlines count as missed.  The controller
 sees the loop's clock (wall time since its start); the simulated devices advance one period per write.
 
 Faults are printed as they happen (``<site>: fault at t = ... s: <cause>``) and logged per sample.
@@ -67,6 +67,8 @@ __all__ = ["add_subcommand", "parse_address", "run_master", "run_slave"]
 
 HELLO_INTERVAL = 0.01         # s between the master's start-up hellos
 MAX_DATAGRAM = 2048
+RECV_MAX = 32                 # datagrams a period takes from the socket at most (the peer sends one)
+ANSWER_EVERY = 0.5            # s between two answers to a master of another family at one address
 
 MASTER_COLUMNS = ("t", "x_m", "v_m", "a_m", "f_h", "f_s", "u_m", "fault", "period", "compute")
 SLAVE_COLUMNS = ("t", "x_s", "v_s", "f_s", "x_m", "v_m", "tau_s", "fault", "period", "compute")
@@ -540,11 +542,15 @@ def _sleep_until(deadline: float, spin: float) -> None:
 
 def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, first_msg=None, stream=None):
     """The real-time loop of one site; fills ``log`` (n, columns), telling ``stream`` (a :class:`_Stream`,
-    or None) how many rows are finished.  Returns (n_done, missed, events)."""
+    or None) how many rows are finished.  A period takes at most :data:`RECV_MAX` datagrams from the
+    socket and answers a master of another family at most once per :data:`ANSWER_EVERY` s per address,
+    so that a flood cannot stall the loop (2000 queued packets of another family stalled it for 105 ms).
+    Returns (n_done, missed, events, capped: the periods that stopped at RECV_MAX)."""
     site = fam.site
     events = []
     last_fault = None
-    missed = 0
+    missed = capped = 0
+    answered = {}                                # address -> when a mismatched master was last answered
     is_slave = fam.is_slave
     recv = sock.recvfrom if is_slave else sock.recv
     receive = ctl.receive
@@ -564,7 +570,7 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
             sig.reset = False
             ctl.reset()
             _say(site, f"reset at t = {start - t0:.4f} s")
-        while True:                              # drain everything that arrived
+        for _ in range(RECV_MAX):                # drain what arrived, at most RECV_MAX datagrams
             try:
                 got = recv(MAX_DATAGRAM)
             except (BlockingIOError, ConnectionRefusedError):
@@ -573,12 +579,17 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
                 data, addr = got
                 if receive(data) or accepts(data):
                     peer = addr                   # answer whoever sends well-formed master messages
-                else:                             # a master of another family: tell it (it stops)
-                    other = _answer_mismatch(sock, fam, data, addr)
+                elif start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
+                    other = _answer_mismatch(sock, fam, data, addr)   # another family: tell it (it stops)
                     if other is not None:
+                        if len(answered) >= 64:
+                            answered.clear()
+                        answered[addr] = start
                         _say(site, f"refused the master at {addr[0]}:{addr[1]}: it runs {other}")
             else:
                 receive(got)
+        else:
+            capped += 1                           # a flood: the rest waits in the socket's buffer
         t = start - t0
         out = step(t)
         if peer is not None:
@@ -609,7 +620,7 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
         k += 1
         if stream is not None:
             stream.done = k
-    return k, missed, events
+    return k, missed, events, capped
 
 
 # --------------------------------------------------------------------------------------------------
@@ -725,7 +736,7 @@ def _yield_cpu() -> None:
         pass
 
 
-def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duration):
+def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duration, capped=0):
     from ..io.files import atomic_write_text, claim
 
     _yield_cpu()
@@ -743,7 +754,7 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    **_percentiles(log[:, i_fault + 1]),
                    compute_p99=float(np.percentile(compute, 99)) if n_done else math.nan,
                    compute_p50=float(np.percentile(compute, 50)) if n_done else math.nan,
-                   messages=dict(stats, lost=int(lost)),
+                   messages=dict(stats, lost=int(lost), capped_periods=int(capped)),
                    rejected_by_reason={k: v for k, v in ctl.rejected_by_reason.items() if v},
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
@@ -793,7 +804,7 @@ def run_slave(args) -> int:
         step, log_row = fam.bind(ctl, plant)
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "slave") if out is not None else None
-        n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
+        n_done, missed, events, capped = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
                                        args.spin * 1e-6, sig, log, stream=stream)
         plant.stop()
     finally:
@@ -802,7 +813,7 @@ def run_slave(args) -> int:
         if stream is not None:
             stream.close()
     if out is not None:
-        _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
+        _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T, capped)
         _say("slave", f"wrote {out}/")
     return 0
 
@@ -827,7 +838,7 @@ def run_master(args) -> int:
         step, log_row = fam.bind(ctl, device)
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "master") if out is not None else None
-        n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
+        n_done, missed, events, capped = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
                                        args.spin * 1e-6, sig, log, first_msg=first, stream=stream)
         device.stop()
     finally:
@@ -836,7 +847,7 @@ def run_master(args) -> int:
         if stream is not None:
             stream.close()
     if out is not None:
-        _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
+        _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T, capped)
         _say("master", f"wrote {out}/")
     return 0
 
