@@ -31,6 +31,9 @@ from machine import describe  # noqa: E402
 
 from uwteleop.deploy import MasterController, SlaveController  # noqa: E402
 from uwteleop.deploy import site as S  # noqa: E402
+from uwteleop.deploy import wire as W  # noqa: E402
+
+KEY = bytes(range(32))        # the authenticated cases' pre-shared key
 
 
 def _streams(n: int):
@@ -41,13 +44,29 @@ def _streams(n: int):
     return to_master, to_slave
 
 
+def keyed(cls, n: int):
+    """A maker of an authenticated controller (``key=KEY``) with n authentic messages of a peer that
+    echo its fresh session (``ctl.bench_msgs``): what it receives once the handshake is done."""
+    master = cls is MasterController
+    kind, vals = (W.KIND_S2M, (2.0, 0.0, 0.0)) if master else (W.KIND_M2S, (0.0, 0.1, 0.5, 0.0, 0.0))
+
+    def make():
+        ctl = cls(key=KEY).activate()
+        codec = W.Codec(kind, 1, tag=True)
+        ctl.bench_msgs = [codec.encode(k + 1, k * 1e-3, 0, *vals, session=77, echo=ctl.session, key=KEY)
+                          for k in range(n)]
+        return ctl
+    return make
+
+
 def per_call(make, call, msgs, n: int, repeats: int) -> list[float]:
     """Seconds per call over ``repeats`` fresh controllers, each run for n samples."""
     out = []
     for _ in range(repeats):
         ctl = make()
+        own = getattr(ctl, "bench_msgs", msgs)
         t0 = time.perf_counter()
-        call(ctl, msgs, n)
+        call(ctl, own, n)
         out.append((time.perf_counter() - t0) / n)
         assert ctl.fault is None, ctl.fault
     return out
@@ -92,6 +111,7 @@ def kernel_only(ctl, msgs, n):
 
 def peak_alloc(make, call, msgs, n: int) -> int:
     ctl = make()
+    msgs = getattr(ctl, "bench_msgs", msgs)
     call(ctl, msgs, 100)
     tracemalloc.start()
     tracemalloc.reset_peak()
@@ -118,12 +138,16 @@ def main() -> None:
         ("slave update, fresh message every sample", SlaveController, run_slave, to_slave),
         ("slave update, a message every 50 samples", SlaveController, run_slave_none, to_slave),
         ("slave compiled kernel alone", lambda: SlaveController().activate(), kernel_only, None),
+        ("master update, authenticated (HMAC-SHA256), fresh message every sample", keyed(MasterController, n),
+         run_master, None),
+        ("slave update, authenticated (HMAC-SHA256), fresh message every sample", keyed(SlaveController, n),
+         run_slave, None),
     ]
     for name, cls, call, msgs in cases:
         make = (lambda c=cls: c().activate()) if isinstance(cls, type) else cls
         nn = n
         times = per_call(make, call, msgs, nn, repeats)
-        peak = peak_alloc(make, call, msgs, nn) if msgs is not None else 0
+        peak = peak_alloc(make, call, msgs, nn) if call is not kernel_only else 0
         rows.append((name, statistics.median(times) * 1e6, min(times) * 1e6, peak))
     print("## Site controllers (benchmarks/bench_deploy.py)\n")
     print(f"Machine: {describe('numpy', 'numba')}; N = {n} samples per repeat, {repeats} repeats.\n")

@@ -258,11 +258,11 @@ def _sender(port: int, packet: bytes, stop: threading.Event):
 
 @pytest.mark.parametrize("packet,expect", [
     (b"hello, is this the slave?", "packets that are not uwteleop master messages (last: wrong length)"),
-    (None, "speaks wire-format version 2; this site speaks version 1")])
+    (None, "speaks wire-format version 3; this site speaks version 2")])
 def test_a_peer_that_sends_junk_or_another_version(capsys, packet, expect):
-    if packet is None:                        # a well-formed message of wire version 2
+    if packet is None:                        # a well-formed message of wire version 3
         body = bytearray(W.Codec(W.KIND_M2S).encode(0, 0.0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)[:-4])
-        body[4] = 2
+        body[4] = 3
         import struct
         import zlib
         packet = bytes(body) + struct.pack("<I", zlib.crc32(body))
@@ -421,7 +421,7 @@ def test_ndof_master_killed_slave_holds_then_resynchronises_after_an_explicit_re
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as fake:
         fake.settimeout(5.0)
         fake.sendto(_hello(W.KIND_M2S, 1, False), ("127.0.0.1", port))
-        assert fake.recv(2048) == _hello(W.KIND_S2M, 3, True)
+        assert W.header(fake.recv(2048)) == W.header(_hello(W.KIND_S2M, 3, True))   # its hello (its session)
     slave.send_signal(signal.SIGUSR1)     # the explicit reset
     assert m2.wait(timeout=200) == 0, procs.stderr("m2")
     assert slave.wait(timeout=120) == 0, procs.stderr("slave")
@@ -525,7 +525,7 @@ def test_a_slave_refuses_a_master_of_another_family_and_tells_it(capsys, scenari
         f"(--scenario {scenario}); both sites need the same family and number of joints"]
     # the slave answered with its own hello, so that the master can name the mismatch too
     n_me = 3 if scenario == NDOF else 1
-    assert _hello(W.KIND_S2M, n_me, scenario == NDOF) in answers
+    assert W.header(_hello(W.KIND_S2M, n_me, scenario == NDOF)) in [W.header(a) for a in answers]
 
 
 @pytest.mark.parametrize("n,ndof,text", [(1, False, "a 1-DOF scenario"),
@@ -575,7 +575,7 @@ def test_ndof_port_in_use_and_a_peer_of_another_wire_version(capsys):
                                "--wait", "1")
     assert code == 2 and err == [f"error: --listen 127.0.0.1:{port}: address already in use"]
     body = bytearray(_hello(W.KIND_M2S, 3, True)[:-4])
-    body[4] = 2
+    body[4] = 3
     import struct
     import zlib
     packet = bytes(body) + struct.pack("<I", zlib.crc32(body))
@@ -590,7 +590,7 @@ def test_ndof_port_in_use_and_a_peer_of_another_wire_version(capsys):
         stop.set()
         th.join()
     assert code == 2 and elapsed < 30 and len(err) == 1
-    assert "speaks wire-format version 2; this site speaks version 1" in err[0]
+    assert "speaks wire-format version 3; this site speaks version 2" in err[0]
 
 
 def test_ndof_unreachable_peer_and_junk(capsys):

@@ -146,27 +146,36 @@ def test_slave_saturation_stops_adaptation_and_holds_within_limits(run):
     assert n_sat > 20 and s.stats["saturated"] == n_sat
 
 
-def test_a_restarted_peer_is_a_lost_link_until_reset(run):
-    """A hello (sequence 0) after the link ran: the peer restarted, the n-DOF slave faults at once (the
-    1-DOF rule), names it, holds within its limits, and takes the new peer only after reset()."""
+def test_a_restarted_peer_is_not_obeyed_the_watchdog_says_so_and_a_reset_takes_it(run):
+    """The session protocol, n DOF (the 1-DOF rule): a restarted master is a new site with a new session;
+    the linked slave obeys none of its messages, so its watchdog finds the lost link after the timeout,
+    holds within its limits and tells the master; after reset() the new master is obeyed."""
     traj, rows = run
     m, s = sites(traj.config)
     for r in rows[:20]:
         to_s = m.publish(r["t"], r["q_m"], r["v_m"], r["f_h"], r["a_m"])
         s.update(r["t"], r["q_s"], r["v_s"], r["f_s"], to_s)
-    assert s.fault is None
-    codec = W.Codec(W.KIND_M2S, s.n)
-    hello = codec.encode(0, 0.0, W.FLAG_NDOF, *([0.0] * codec.n_values))
-    r = rows[20]
-    tau, out = s.update(r["t"], r["q_s"], r["v_s"], r["f_s"], hello)
-    assert s.fault == ("link lost: the master restarted (its messages began again at sequence 0); "
-                       "reset() to resynchronise")
-    assert np.all(np.isfinite(tau)) and np.abs(tau).max() <= s.limits.tau_max
-    assert W.Codec(W.KIND_S2M, s.n).decode(out)[0] & W.FLAG_FAULT      # the master learns it
+    assert s.fault is None and s.stats["received"] == 20
+    m2 = sites(traj.config)[0]                      # the restarted master
+    k = 20
+    while s.fault is None:
+        r = rows[k]
+        tau, out = s.update(r["t"], r["q_s"], r["v_s"], r["f_s"],
+                            m2.publish(r["t"], r["q_m"], r["v_m"], r["f_h"], r["a_m"]))
+        assert np.all(np.isfinite(tau)) and np.abs(tau).max() <= s.limits.tau_max
+        k += 1
+        assert k < len(rows)
+    assert s.fault.startswith("link lost") and s.stats["received"] == 20
+    assert rows[k - 1]["t"] - rows[19]["t"] > s.limits.timeout
+    assert s.dropped_by_reason["another session"] == k - 20
+    r = rows[k]                                     # the next message says so: the master learns it
+    _, out = s.update(r["t"], r["q_s"], r["v_s"], r["f_s"], None)
+    assert W.Codec(W.KIND_S2M, s.n).decode(out)[0] & W.FLAG_FAULT
     s.reset()
-    r = rows[21]
-    s.update(r["t"], r["q_s"], r["v_s"], r["f_s"], m.publish(r["t"], r["q_m"], r["v_m"], r["f_h"], r["a_m"]))
-    assert s.fault is None
+    k += 1
+    r = rows[k]
+    s.update(r["t"], r["q_s"], r["v_s"], r["f_s"], m2.publish(r["t"], r["q_m"], r["v_m"], r["f_h"], r["a_m"]))
+    assert s.fault is None and s.stats["received"] == 21
 
 
 # the sites read what the devices give; the simulated devices give the exact states (the bridge has no

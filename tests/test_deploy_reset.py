@@ -126,8 +126,8 @@ def test_a_reference_step_mid_run_is_shaped_not_saturated(step, wall):
     def shifted(k, msg):
         if k < k_step:
             return msg
-        flags, seq, t, x, *rest = codec.decode(msg)
-        return codec.encode(seq, t, flags, x + step, *rest)
+        flags, session, echo, seq, t, x, *rest = codec.decode_all(msg)
+        return codec.encode(seq, t, flags, x + step, *rest, session=session, echo=echo)
     loop = Loop(cfg, cfg, n + 1)
     log = loop.run(n, edit_m2s=shifted)
     assert loop.m.fault is None and loop.s.fault is None

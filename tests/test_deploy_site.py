@@ -465,7 +465,7 @@ def test_a_bad_payload_with_a_valid_crc_faults(values, field):
 def test_a_message_of_another_version_is_rejected_unread():
     m = MasterController().activate()
     msg = bytearray(_sealed(W.Codec(W.KIND_S2M), 1, 0, 123.0, 0.0))
-    msg[4] = 2
+    msg[4] = 1                       # the previous wire format's version
     msg = bytes(msg[:-4]) + struct.pack("<I", zlib.crc32(bytes(msg[:-4])))
     m.update(0.0, 0.0, 0.0, 0.0, msg, 0.0)
     assert m.rejected_by_reason["wrong wire-format version"] == 1
@@ -623,26 +623,34 @@ def test_update_allocates_nothing_that_stays():
     assert now - before < 256 and peak - before < 2048
 
 
-def test_a_restarted_peer_is_a_lost_link_until_reset():
-    """A hello (sequence 0) after the link ran: the peer restarted, the slave faults at once, names it,
-    and takes the new peer only after reset()."""
+def test_a_restarted_peer_is_not_obeyed_the_watchdog_says_so_and_a_reset_takes_it():
+    """The session protocol (deploy.session): a peer that restarted sends a new session; while the slave
+    is linked to the old one it obeys none of the new session's messages (a hello or a packet of
+    another session could be anyone's replay), so the watchdog finds the lost link after its timeout
+    and names it; after reset() the new session is adopted and obeyed."""
     import uwteleop.deploy.wire as W
     from uwteleop.deploy import SlaveController
 
     cfg = uwteleop.Config()
+    T = cfg.sim.T
     slave = SlaveController(cfg).activate()
     codec = W.Codec(W.KIND_M2S)
-    t = 0.0
+
+    def msg(seq, t, session):
+        return codec.encode(seq, t, 0, 0.0, 0.0, 0.0, 0.0, 0.0, session=session, echo=slave.session)
     for seq in range(1, 20):
-        t = seq * cfg.sim.T
-        slave.update(t, 0.0, 0.0, 0.0, codec.encode(seq, t, 0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    assert slave.fault is None
-    hello = codec.encode(0, 0.0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    tau, _ = slave.update(t + cfg.sim.T, 0.0, 0.0, 0.0, hello)
-    assert slave.fault.startswith("link lost") and "restarted" in slave.fault
-    assert np.isfinite(tau)
+        slave.update(seq * T, 0.0, 0.0, 0.0, msg(seq, seq * T, 111))
+    assert slave.fault is None and slave.stats["received"] == 19
+    k = 20
+    slave.update(k * T, 0.0, 0.0, 0.0, codec.encode(0, 0.0, 0, *[0.0] * 5, session=222))   # its hello
+    while slave.fault is None:
+        k += 1
+        tau, _ = slave.update(k * T, 0.0, 0.0, 0.0, msg(k - 20, k * T, 222))
+        assert np.isfinite(tau) and k < 200
+    assert slave.fault.startswith("link lost") and slave.stats["received"] == 19
+    assert (k - 19) * T > slave.limits.timeout                        # found by the watchdog
+    assert slave.dropped_by_reason["another session"] == k - 20 + 1
     slave.reset()
-    slave.activate()
     assert slave.fault is None
-    slave.update(1.0, 0.0, 0.0, 0.0, codec.encode(1, 1.0, 0, 0.0, 0.0, 0.0, 0.0, 0.0))
-    assert slave.fault is None
+    slave.update((k + 1) * T, 0.0, 0.0, 0.0, msg(k - 19, (k + 1) * T, 222))
+    assert slave.fault is None and slave.stats["received"] == 20

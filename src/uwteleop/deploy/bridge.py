@@ -60,6 +60,7 @@ import numpy as np
 from ..errors import ConfigError, UwteleopError
 from . import safety as Z
 from . import wire as W
+from .session import load_key
 from .devices import DEVICES, NDOF_DEVICES, NDOF_PLANTS, PLANTS
 from .site import YM_F_S, YS_V_M, YS_X_M, MasterController, SlaveController
 
@@ -127,8 +128,9 @@ class _Family:
 
     ndof = False
 
-    def __init__(self, site: str, cfg, limits, device_name: str, n_samples: int, scenario: str):
+    def __init__(self, site: str, cfg, limits, device_name: str, n_samples: int, scenario: str, key=None):
         self.site, self.cfg, self.limits, self.scenario = site, cfg, limits, scenario
+        self.key = key
         self.n_samples = n_samples
         self.is_slave = site == "slave"
         self.device_name = device_name
@@ -148,8 +150,13 @@ class _Family:
     def text(self) -> str:
         return _family_text(self.n, self.ndof)
 
+    link = None                 # the controller's session (:class:`~.session.Link`), once built
+
     def hello(self) -> bytes:
-        """This site's start-up hello: sequence number 0, its kind, n and family flag, no fault."""
+        """This site's start-up hello: sequence number 0, its kind, n and family flag, no fault; of the
+        controller's session (authenticated with its key) once it is built."""
+        if self.link is not None:
+            return self.link.encode(0, 0.0, W.FLAG_NDOF if self.ndof else 0, [0.0] * self.link.out.n_values)
         codec = W.Codec(self.kind_out, self.n)
         return codec.encode(0, 0.0, W.FLAG_NDOF if self.ndof else 0, *([0.0] * codec.n_values))
 
@@ -200,7 +207,9 @@ class _OneDof(_Family):
     def build(self):
         """(controller, device)."""
         cls = SlaveController if self.is_slave else MasterController
-        return cls(self.cfg, self.limits), self.device_cls(self.cfg, self.n_samples)
+        ctl = cls(self.cfg, self.limits, key=self.key)
+        self.link = ctl._link
+        return ctl, self.device_cls(self.cfg, self.n_samples)
 
     def warm_up(self) -> None:
         _warm_up(self.site, self.cfg, self.limits, self.device_cls, 2)
@@ -251,7 +260,7 @@ class _OneDof(_Family):
 
     def master_hello(self, dev) -> bytes:
         x_m, v_m, _, a_m = dev.read()
-        return W.Codec(W.KIND_M2S).encode(0, 0.0, 0, x_m, v_m, a_m, 0.0, 0.0)
+        return self.link.encode(0, 0.0, 0, [x_m, v_m, a_m, 0.0, 0.0])
 
 
 def _snap(a):
@@ -274,7 +283,7 @@ class _Ndof(_Family):
         from .ndof_site import NdofMasterController, NdofSlaveController
 
         self.ctl_cls = NdofSlaveController if self.is_slave else NdofMasterController
-        self._first = self.ctl_cls(self.cfg, self.limits)     # its Setup says n (the arm's joints)
+        self._first = self.ctl_cls(self.cfg, self.limits, key=self.key)   # its Setup: n, the arm's joints
         self.n = n = self._first.n
         self.device_cls = self._device_class(NDOF_PLANTS if self.is_slave else NDOF_DEVICES)
         fields = NDOF_SLAVE_FIELDS if self.is_slave else NDOF_MASTER_FIELDS
@@ -282,7 +291,8 @@ class _Ndof(_Family):
         self.fault_col = 1 + len(fields) * n
 
     def build(self):
-        ctl, self._first = self._first or self.ctl_cls(self.cfg, self.limits), None
+        ctl, self._first = self._first or self.ctl_cls(self.cfg, self.limits, key=self.key), None
+        self.link = ctl._link
         dev = self.device_cls(self.cfg, self.n_samples)
         if getattr(dev, "n", self.n) != self.n:
             raise UwteleopError(f"--{'plant' if self.is_slave else 'device'} {self.device_name}: a device "
@@ -389,28 +399,29 @@ class _Ndof(_Family):
         return self.hello()
 
 
-def _family(site: str, cfg, limits, device_name: str, n_samples: int, scenario: str) -> _Family:
+def _family(site: str, cfg, limits, device_name: str, n_samples: int, scenario: str, key=None) -> _Family:
     from ..config.kinds import kind_of
 
     kind = kind_of(cfg)
     if kind == "1dof":
-        return _OneDof(site, cfg, limits, device_name, n_samples, scenario)
+        return _OneDof(site, cfg, limits, device_name, n_samples, scenario, key)
     if kind == "ndof":
-        return _Ndof(site, cfg, limits, device_name, n_samples, scenario)
+        return _Ndof(site, cfg, limits, device_name, n_samples, scenario, key)
     raise ConfigError(f"--scenario {scenario}: a {kind} scenario; serve runs 1-DOF and n-DOF ones")
 
 
 # --------------------------------------------------------------------------------------------------
 # start-up
 # --------------------------------------------------------------------------------------------------
-def _refuse(data, addr, codec: W.Codec, junk: list) -> None:
+def _refuse(data, addr, link, junk: list) -> None:
     """A start-up packet that is not a valid message: a version mismatch stops at once, junk counts."""
     version = W.peer_version(data)
     if version is not None and version != W.WIRE_VERSION:
         raise UwteleopError(f"peer {addr[0]}:{addr[1]} speaks wire-format version {version}; this site "
                             f"speaks version {W.WIRE_VERSION}")
     junk[0] += 1
-    junk[1] = W.REJECT_REASONS[codec.check(data)]
+    r = link.inc.check(data)
+    junk[1] = W.REJECT_REASONS[r if r != W.R_OK else W.R_TAG]
 
 
 def _open_socket(bind=None, connect=None) -> socket.socket:
@@ -445,9 +456,10 @@ def _answer_mismatch(sock, fam: _Family, data, addr) -> str | None:
     return peer
 
 
-def _wait_for_hello(sock, codec: W.Codec, wait: float, sig: _Signals, fam: _Family | None = None):
-    """Slave start-up: the address of the first valid master message within ``wait`` s (of this
-    slave's family: else each site says so, see :func:`_answer_mismatch`)."""
+def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None = None):
+    """Slave start-up: (address, message) of the first valid master message within ``wait`` s (of this
+    slave's family: else each site says so, see :func:`_answer_mismatch`; authentic with a key: the
+    controller's :class:`~.session.Link` ``link`` checks it)."""
     junk = [0, ""]
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline and not sig.stop:
@@ -460,16 +472,16 @@ def _wait_for_hello(sock, codec: W.Codec, wait: float, sig: _Signals, fam: _Fami
             peer = _answer_mismatch(sock, fam, data, addr)
             if peer is not None:
                 raise fam.mismatch_error(peer, addr)
-        if codec.accepts(data):
-            return addr
-        _refuse(data, addr, codec, junk)
+        if link.valid(data):
+            return addr, data
+        _refuse(data, addr, link, junk)
     if junk[0]:
         raise UwteleopError(f"the peer sent {junk[0]} packets that are not uwteleop master messages "
                             f"(last: {junk[1]}) and no valid one within --wait {wait:g} s")
     raise UwteleopError(f"no master connected within --wait {wait:g} s")
 
 
-def _wait_for_slave(sock, peer, codec_in: W.Codec, hello: bytes, wait: float, sig: _Signals,
+def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
                     fam: _Family | None = None):
     """Master start-up: hellos until the slave's first message without the fault flag; returns it.
     A slave of another family answers with its hello: the mismatch, named.  "Connection refused" (no
@@ -500,12 +512,12 @@ def _wait_for_slave(sock, peer, codec_in: W.Codec, hello: bytes, wait: float, si
             other = fam.mismatch(data)
             if other is not None:
                 raise fam.mismatch_error(other, peer)
-        if codec_in.accepts(data):
-            flags, seq = codec_in.decode(data)[:2]
+        if link.valid(data):
+            flags, seq = link.inc.decode(data)[:2]
             if flags & W.FLAG_FAULT or seq == 0:
                 continue            # the slave is in its fault state: wait for its reset
             return data
-        _refuse(data, peer, codec_in, junk)
+        _refuse(data, peer, link, junk)
     if junk[0]:
         raise UwteleopError(f"the peer at {where} sent {junk[0]} packets that are not uwteleop slave "
                             f"messages (last: {junk[1]}) and no valid one within --wait {wait:g} s")
@@ -554,7 +566,7 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
     is_slave = fam.is_slave
     recv = sock.recvfrom if is_slave else sock.recv
     receive = ctl.receive
-    accepts = ctl._in_codec.accepts
+    link = ctl._link
     fault_code = fam.fault_code
     i_fault, i_period, i_compute = fam.fault_col, fam.fault_col + 1, fam.fault_col + 2
     if first_msg is not None:
@@ -577,9 +589,9 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
                 break
             if is_slave:
                 data, addr = got
-                if receive(data) or accepts(data):
-                    peer = addr                   # answer whoever sends well-formed master messages
-                elif start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
+                if receive(data) or link.adopted:
+                    peer = addr                   # answer the peer the session protocol heard
+                elif not link.valid(data) and start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
                     other = _answer_mismatch(sock, fam, data, addr)   # another family: tell it (it stops)
                     if other is not None:
                         if len(answered) >= 64:
@@ -747,7 +759,7 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
     claim(out / "trajectory.csv")                 # the streamed file (_Stream): replaced by the whole log
     atomic_write_text(out / "trajectory.csv", ",".join(fam.columns) + "\n" + _csv_rows(log, i_fault))
     stats = ctl.stats
-    lost = max(ctl._seq_in - stats["received"] - stats["dropped"], 0)
+    lost = stats["lost"]
     compute = log[:, i_fault + 2]
     metrics = dict(site=fam.site, scenario=fam.scenario, family="ndof" if fam.ndof else "1dof",
                    n_dof=fam.n, samples=int(n_done), T=T, duration=duration, missed_deadlines=int(missed),
@@ -756,6 +768,8 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    compute_p50=float(np.percentile(compute, 50)) if n_done else math.nan,
                    messages=dict(stats, lost=int(lost), capped_periods=int(capped)),
                    rejected_by_reason={k: v for k, v in ctl.rejected_by_reason.items() if v},
+                   dropped_by_reason={k: v for k, v in ctl.dropped_by_reason.items() if v},
+                   authenticated=ctl.key is not None,
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
     metrics["simulated"] = _simulated(fam, duration)
@@ -781,7 +795,11 @@ def _setup(args, site):
         if args.out else None
     n = int(round(args.duration / cfg.sim.T))
     device = args.plant if site == "slave" else args.device
-    fam = _family(site, cfg, limits, device, n, args.scenario)
+    key = load_key(args.key) if args.key is not None else None
+    fam = _family(site, cfg, limits, device, n, args.scenario, key)
+    if key is None:
+        _say(site, "insecure mode: messages are not authenticated, anyone on the network can drive this "
+                   "site (--key FILE: docs/deployment.md, Authentication)")
     return fam, cfg, out, n
 
 
@@ -797,7 +815,8 @@ def run_slave(args) -> int:
         ctl, plant = fam.build()
         fam.warm_up()
         _say("slave", f"listening on {listen[0]}:{listen[1]}, pid {os.getpid()} ({fam.text})")
-        peer = _wait_for_hello(sock, ctl._in_codec, args.wait, sig, fam)
+        peer, hello = _wait_for_hello(sock, ctl._link, args.wait, sig, fam)
+        ctl.receive(hello)                # the master's session, adopted: the replies echo it
         _say("slave", f"master at {peer[0]}:{peer[1]}; running {args.duration:g} s at {1 / cfg.sim.T:g} Hz")
         ctl.activate()
         plant.start()
@@ -831,7 +850,7 @@ def run_master(args) -> int:
         fam.warm_up()
         hello = fam.master_hello(device)
         _say("master", f"waiting for a ready slave at {peer[0]}:{peer[1]}, pid {os.getpid()} ({fam.text})")
-        first = _wait_for_slave(sock, peer, ctl._in_codec, hello, args.wait, sig, fam)
+        first = _wait_for_slave(sock, peer, ctl._link, hello, args.wait, sig, fam)
         _say("master", f"slave at {peer[0]}:{peer[1]}; running {args.duration:g} s at {1 / cfg.sim.T:g} Hz")
         ctl.activate()
         device.start()
@@ -889,6 +908,9 @@ def add_subcommand(sub) -> None:
                        help="channel.timeout of the watchdog [s] (default 0.1)")
         q.add_argument("--safe-mode", choices=Z.SAFE_MODES, default=None,
                        help="the slave's safe command (default hold)")
+        q.add_argument("--key", metavar="FILE", default=None,
+                       help="pre-shared key (>= 16 bytes, the same file on both sites): every message "
+                            "authenticated with HMAC-SHA256; without it the insecure mode")
         q.add_argument("--spin", type=float, default=200.0, metavar="US",
                        help="busy-wait the last US microseconds before a deadline (default 200)")
         q.set_defaults(func=cmd_serve)

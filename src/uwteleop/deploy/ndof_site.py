@@ -58,6 +58,7 @@ from . import wire as W
 from ..blocks.master import master_restart
 from ..ndof.small import mtv, mv
 from ..ndof.step import asmc_step_limited, limit_asmc
+from .session import D_PEER_FAULT, Link, check_key
 from .site import _dob_applied
 
 __all__ = ["NdofMasterController", "NdofSlaveController"]
@@ -70,25 +71,26 @@ class _NdofSite:
     INPUTS: tuple = ()
     KIND_OUT = KIND_IN = 0
 
-    def __init__(self, cfg, limits: Z.SiteLimits | None = None, setup=None):
+    def __init__(self, cfg, limits: Z.SiteLimits | None = None, setup=None, key: bytes | None = None):
         from ..ndof.engine import Setup
 
+        self.key = check_key(key, f"{type(self).__name__}(key=...)")
         self.cfg = cfg
         self.limits = limits or Z.SiteLimits.from_config(cfg)
         self.S = setup or Setup(cfg)
         self.n = self.S.n
         self.lifecycle = "unconfigured"
-        self.n_sent = self.n_received = self.n_dropped = self.n_rejected = 0
+        self.n_sent = self.n_received = 0
         self.n_saturated = self.n_rate_limited = 0
         self.rate_limited = False          # the slave's reference rates held to its joints' limits
-        self.rejected_by_reason = {r: 0 for r in W.REJECT_REASONS[1:]}
         self._n_ramp = Z.ramp_samples(self.limits.safe_ramp, cfg.sim.T)
         self.configure()
 
     def configure(self):
         """Build the state and the codecs; -> "inactive"."""
-        self._out_codec = W.Codec(self.KIND_OUT, self.n)
-        self._in_codec = W.Codec(self.KIND_IN, self.n)
+        self._link = Link(self.KIND_OUT, self.KIND_IN, self.n, self.key)   # sessions, authentication
+        self._out_codec, self._in_codec = self._link.out, self._link.inc
+        self._await_peer = False           # after a reset: a flagged message of the peer waits (1-DOF's)
         self._seq_out = 0
         self._last_cmd = np.zeros(self.n)
         self._started = False              # activated since configure
@@ -105,6 +107,8 @@ class _NdofSite:
             if self._started:               # again after deactivate: time, watchdog, link anew
                 self._t_prev = self._t_ref = None
                 self._have_msg = False
+                self._link.restart()
+                self._await_peer = True
             self._start = Z.START_RAMP if self._started else Z.START_CLEAN
             self._started = True
         self.lifecycle = "active"
@@ -117,11 +121,14 @@ class _NdofSite:
         return self
 
     def reset(self, restore_estimates: bool = False) -> None:
-        """Leave the fault state; time, watchdog and sequence numbers forgotten; the controller restarts
-        bumplessly at the first sample that does not fault, from its measurement, the estimates kept
-        unless ``restore_estimates`` (module docstring)."""
+        """Leave the fault state; a new session (messages in flight from before are dropped; the flagged
+        messages of the peer too until it sends one without the flag: the 1-DOF site's reset), time and
+        watchdog forgotten; the controller restarts bumplessly at the first sample that does not fault,
+        from its measurement, the estimates kept unless ``restore_estimates`` (module docstring)."""
         kept = self._estimates() if not restore_estimates else None
         self._clear()
+        self._link.restart()
+        self._await_peer = True
         if kept is not None:
             self._keep_estimates(kept)
         self._start = Z.START_RAMP
@@ -137,7 +144,6 @@ class _NdofSite:
         self._type_msg = ""
         self._t_prev = None
         self._t_ref = None
-        self._seq_in = 0
         self._new = None                   # decoded payload of the newest accepted message
         self._have_msg = False             # a message accepted since the (re)start
         self._peer_fault = False
@@ -164,24 +170,22 @@ class _NdofSite:
 
     # -- messages -----------------------------------------------------------------------------------
     def receive(self, msg) -> bool:
-        """Take one message (None: nothing new); True if accepted (acted on at the next command)."""
+        """Take one message (None: nothing new); True if obeyed (the session protocol of
+        :class:`uwteleop.deploy.session.Link`, as the 1-DOF site's ``receive``); acted on at the next
+        command."""
         if msg is None:
             return False
-        r = self._in_codec.check(msg)
-        if r != W.R_OK:
-            self.n_rejected += 1
-            self.rejected_by_reason[W.REJECT_REASONS[r]] += 1
+        v = self._link.admit(msg)           # (flags, session, echo, seq, t_send, payload...)
+        if v is None:
             return False
-        v = self._in_codec.decode(msg)
-        if v[1] <= self._seq_in:
-            self.n_dropped += 1
-            if v[1] == 0 and self._seq_in > 0:      # a hello: the peer restarted, the old link is gone
-                self._enter(Z.F_LINK, 0, -1.0, self._t_prev or 0.0)
-            return False
-        self._seq_in = v[1]
+        if self._await_peer:
+            if v[0] & W.FLAG_FAULT:         # the peer has not resumed yet (after our reset)
+                self._link._drop(D_PEER_FAULT)
+                return False
+            self._await_peer = False
         self.n_received += 1
         self._peer_fault = bool(v[0] & W.FLAG_FAULT)
-        self._new = np.array(v[3:])
+        self._new = np.array(v[5:])
         return True
 
     def _send(self, t, values) -> bytes:
@@ -191,7 +195,7 @@ class _NdofSite:
         if bad:
             values = np.zeros(self._out_codec.n_values)
         t = t if isinstance(t, float) and math.isfinite(t) else 0.0
-        return self._out_codec.encode(self._seq_out, t, W.FLAG_FAULT if bad else 0, *values.tolist())
+        return self._link.encode(self._seq_out, t, W.FLAG_FAULT if bad else 0, values.tolist())
 
     # -- checks -------------------------------------------------------------------------------------
     def _enter(self, code, field, value, t) -> None:
@@ -273,8 +277,22 @@ class _NdofSite:
 
     @property
     def stats(self) -> dict:
-        return dict(sent=self.n_sent, received=self.n_received, dropped=self.n_dropped,
-                    rejected=self.n_rejected, saturated=self.n_saturated, rate_limited=self.n_rate_limited)
+        lk = self._link
+        return dict(sent=self.n_sent, received=self.n_received, dropped=lk.n_dropped, rejected=lk.n_rejected,
+                    lost=lk.n_lost, saturated=self.n_saturated, rate_limited=self.n_rate_limited)
+
+    @property
+    def rejected_by_reason(self) -> dict:
+        return self._link.rejected_by_reason
+
+    @property
+    def dropped_by_reason(self) -> dict:
+        return self._link.dropped_by_reason
+
+    @property
+    def session(self) -> int:
+        """This site's session id now (a new one at every reset)."""
+        return self._link.session
 
 
 class NdofMasterController(_NdofSite):

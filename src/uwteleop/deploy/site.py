@@ -31,7 +31,6 @@ array; it creates the returned float and ``bytes`` only.
 from __future__ import annotations
 
 import math
-import zlib
 
 import numpy as np
 
@@ -45,6 +44,7 @@ from ..errors import ConfigError
 from ..system import Config
 from . import safety as Z
 from . import wire as W
+from .session import D_PEER_FAULT, Link, check_key
 
 __all__ = ["MasterController", "SlaveController"]
 
@@ -324,15 +324,16 @@ class _Site:
     Z_NAMES: tuple = ()
     VECTORS = ("", "")           # their names in system.Packed and system.State
 
-    def __init__(self, cfg: Config | None = None, limits: Z.SiteLimits | None = None):
+    def __init__(self, cfg: Config | None = None, limits: Z.SiteLimits | None = None,
+                 key: bytes | None = None):
         self.cfg = Config() if cfg is None else _site_config(type(self).__name__, cfg)
+        self.key = check_key(key, f"{type(self).__name__}(key=...)")
         if limits is not None and not isinstance(limits, Z.SiteLimits):
             raise ConfigError(f"{type(self).__name__}(limits={limits!r}): must be a SiteLimits (e.g. "
                               "SiteLimits.from_config(cfg)) or None (the configuration's)")
         self.limits = limits or Z.SiteLimits.from_config(self.cfg)
         self.lifecycle = "unconfigured"
-        self.n_sent = self.n_received = self.n_dropped = self.n_rejected = 0
-        self.rejected_by_reason = {r: 0 for r in W.REJECT_REASONS[1:]}
+        self.n_sent = self.n_received = 0
         self.configure()
 
     # -- lifecycle (ros2_control: on_configure / on_activate / on_deactivate) ---------------------
@@ -357,17 +358,17 @@ class _Site:
         self._zc[:] = self._zc0
         self._y[self.Y_J] = -1.0                 # no packet held yet
         self._rfv, self._rbv, self._zcv = memoryview(self._rf), memoryview(self._rb), memoryview(self._zc)
-        self._out_codec = W.Codec(self.KIND_OUT, 1)
-        self._in_codec = W.Codec(self.KIND_IN, 1)
+        self._link = Link(self.KIND_OUT, self.KIND_IN, 1, self.key)      # sessions, authentication
+        self._out_codec, self._in_codec = self._link.out, self._link.inc
+        self._flags0 = W.FLAG_TAG if self.key is not None else 0       # of every message it packs
+        self._await_peer = False                 # after a reset: a flagged message of the peer waits
         # the hot path: memoryviews of the work vector (Python reads and writes them ~2x faster than
         # numpy's item access, and a read gives a float), bound methods, constants
         self._yv, self._sv, self._ov = memoryview(self._y), memoryview(self._s), memoryview(self._out)
-        oc, ic = self._out_codec, self._in_codec
-        self._pack, self._buf, self._crc_into = oc.pack_into, oc.buffer, oc._crc_into
-        self._crc_view, self._crc_at = oc._view, oc._crc_at
-        self._unpack, self._len_in, self._prefix_in = ic._decode, ic.length, ic._prefix
+        oc = self._out_codec
+        self._pack, self._buf, self._seal = oc.pack_into, oc.buffer, self._link.seal
+        self._admit = self._link.admit
         self._seq_out = 0
-        self._seq_in = 0
         self._type_fault = ""
         self._flag = W.FLAG_FAULT                # of the last published packet
         self._started = False                    # activated since configure
@@ -387,6 +388,8 @@ class _Site:
             if self._started:                    # again after deactivate: time, watchdog, link anew
                 s[Z.S_T_SET] = 0.0
                 s[Z.S_HAVE_MSG] = 0.0
+                self._link.restart()
+                self._await_peer = True
             s[Z.S_START] = Z.START_RAMP if self._started else Z.START_CLEAN
             self._started = True
         self.lifecycle = "active"
@@ -399,8 +402,11 @@ class _Site:
         return self
 
     def reset(self, restore_estimates: bool = False) -> None:
-        """Leave the fault state; sequence numbers, time and watchdog forgotten (the next message of any
-        sequence number is accepted).  Counters stay.
+        """Leave the fault state; a new session (:mod:`uwteleop.deploy.session`: messages sent before
+        the reset, in flight, are of the old one and dropped; the pair resumes once each side has heard
+        the other's new session, a round trip), time and watchdog forgotten.  Until the peer's first
+        message without the fault flag, its flagged ones are dropped, not obeyed (it may not have reset
+        yet: it resumes when it does, or the watchdog says the link is lost).  Counters stay.
 
         Bumpless: the controller restarts at the first sample after the reset that does not fault, from
         that sample's measurement -- the master's DOB at the measured x_m, v_m with d_hat = 0
@@ -420,45 +426,52 @@ class _Site:
         self._s[Z.S_START] = Z.START_RAMP
         self._y[:] = 0.0
         self._y[self.Y_J] = -1.0
-        self._seq_in = 0
         self._type_fault = ""
+        self._link.restart()
+        self._await_peer = True
 
     # -- messages ------------------------------------------------------------------------------------
     def receive(self, msg) -> bool:
-        """Take one message from the peer (None: nothing new).  True if it was accepted; it is acted on
-        at the next ``update`` / ``command``."""
+        """Take one message from the peer (None: nothing new).  True if it is obeyed (the session
+        protocol, :class:`uwteleop.deploy.session.Link`: well-formed, authentic with a key, of the
+        peer's session, echoing this site's, not stale); it is acted on at the next ``update`` /
+        ``command``."""
         if msg is None:
             return False
-        # wire.Codec.accepts, inlined: length, CRC (residue), magic + version + kind + n
-        if type(msg) is bytes and len(msg) == self._len_in and _crc32(msg) == W.CRC_RESIDUE \
-                and msg.startswith(self._prefix_in):
-            v = self._unpack(msg, 7)                # (flags, seq, t_send, payload...)
-            if v[1] <= self._seq_in:                # duplicate, stale or out of order
-                self.n_dropped += 1
-                if v[1] == 0 and self._seq_in > 0:  # a hello: the peer restarted, the old link is gone
-                    Z.enter_fault(self._s, Z.F_LINK, 0, -1.0, float(self._s[Z.S_T_PREV]))
+        v = self._admit(msg)                        # (flags, session, echo, seq, t_send, payload...)
+        if v is None:
+            return False
+        if self._await_peer:
+            if v[0] & W.FLAG_FAULT:                 # the peer has not resumed yet (after our reset)
+                self._link._drop(D_PEER_FAULT)
                 return False
-            self._seq_in = v[1]
-            self.n_received += 1
-            self._take(v)
-            return True
-        r = self._in_codec.check(msg)
-        if r == W.R_OK:                             # a well-formed bytearray or memoryview
-            return self.receive(bytes(msg))
-        self.n_rejected += 1
-        self.rejected_by_reason[W.REJECT_REASONS[r]] += 1
-        return False
+            self._await_peer = False
+        self.n_received += 1
+        self._take(v)
+        return True
 
     @property
     def stats(self) -> dict:
-        """Messages sent, received (accepted), dropped (duplicate/stale/out of order), rejected
-        (malformed), and samples whose command was saturated."""
-        return dict(sent=self.n_sent, received=self.n_received, dropped=self.n_dropped,
-                    rejected=self.n_rejected, saturated=int(self._s[Z.S_N_SAT]))
+        """Messages sent, received (obeyed), dropped (valid but not obeyed: stale, of another session,
+        not echoing this site's, a hello; ``dropped_by_reason``), rejected (malformed or not
+        authentic; ``rejected_by_reason``), lost (gaps in the obeyed sequence numbers), and samples
+        whose command was saturated."""
+        lk = self._link
+        return dict(sent=self.n_sent, received=self.n_received, dropped=lk.n_dropped,
+                    rejected=lk.n_rejected, lost=lk.n_lost, saturated=int(self._s[Z.S_N_SAT]))
 
-    def _seal(self) -> bytes:
-        self._crc_into(self._buf, self._crc_at, _crc32(self._crc_view))
-        return bytes(self._buf)
+    @property
+    def rejected_by_reason(self) -> dict:
+        return self._link.rejected_by_reason
+
+    @property
+    def dropped_by_reason(self) -> dict:
+        return self._link.dropped_by_reason
+
+    @property
+    def session(self) -> int:
+        """This site's session id now (a new one at every reset)."""
+        return self._link.session
 
     def _type_check_failed(self, values) -> None:
         """Check 1 (types), slow path: enter the fault state naming the first bad value."""
@@ -522,7 +535,6 @@ class _Site:
 
 
 _isfinite = math.isfinite
-_crc32 = zlib.crc32
 
 
 class MasterController(_Site):
@@ -534,6 +546,10 @@ class MasterController(_Site):
         Gains, nominal models, T (the plant sections are not used but for the initial filter state).
     limits : SiteLimits, optional
         Default :meth:`SiteLimits.from_config`.
+    key : bytes, optional
+        The pre-shared key (at least 16 bytes, :func:`uwteleop.deploy.session.load_key`): every message
+        authenticated (HMAC-SHA256); both sites need the same.  None: the insecure mode (no tag;
+        anyone on the network can drive the site: docs/deployment.md).
     """
 
     SITE, PEER = "master", "slave"
@@ -547,10 +563,10 @@ class MasterController(_Site):
         ``command``; return the packet as known before it (x_m, v_m, a_m; the wave and the energy
         come with the command's message)."""
         if self._measure(t, x_m, v_m, f_h, a_m):
-            self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_M2S, 1, 0, self._seq_out, t,
-                       x_m, v_m, a_m, 0.0, self._zcv[C.ZC_E_IN_M])
-            self._crc_into(self._buf, self._crc_at, _crc32(self._crc_view))
-            return bytes(self._buf)
+            lk = self._link
+            self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_M2S, 1, self._flags0, lk.session,
+                       lk.peer, self._seq_out, t, x_m, v_m, a_m, 0.0, self._zcv[C.ZC_E_IN_M])
+            return self._seal()
         return self._faulty_message()
 
     def _measure(self, t, x_m, v_m, f_h, a_m) -> bool:
@@ -578,7 +594,7 @@ class MasterController(_Site):
     def _faulty_message(self) -> bytes:
         """The packet of a site in its fault state: the flag, zeros."""
         self._flag = W.FLAG_FAULT
-        return self._out_codec.encode(self._seq_out, 0.0, W.FLAG_FAULT, *([0.0] * self._out_codec.n_values))
+        return self._link.encode(self._seq_out, 0.0, W.FLAG_FAULT, [0.0] * self._out_codec.n_values)
 
     def command(self, msg=None) -> tuple[float, bytes]:
         """(u_m [N], the message for the slave) at the last published sample, after taking ``msg``."""
@@ -590,10 +606,10 @@ class MasterController(_Site):
         if self._flag or self._sv[Z.S_FAULT] != 0.0:
             return self._ov[0], self._faulty_message()
         r = self._rfv                               # the packet the channel's master port made
-        self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_M2S, 1, 0, self._seq_out,
-                   self._yv[YM_T], r[0], r[1], r[2], r[3], r[4])
-        self._crc_into(self._buf, self._crc_at, _crc32(self._crc_view))
-        return self._ov[0], bytes(self._buf)
+        lk = self._link
+        self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_M2S, 1, self._flags0, lk.session, lk.peer,
+                   self._seq_out, self._yv[YM_T], r[0], r[1], r[2], r[3], r[4])
+        return self._ov[0], self._seal()
 
     def update(self, t, x_m, v_m, f_h, msg=None, a_m=0.0) -> tuple[float, bytes]:
         """One sample: (u_m [N], message for the slave)."""
@@ -603,12 +619,12 @@ class MasterController(_Site):
         return self.command(None)
 
     def _take(self, v) -> None:
-        y = self._yv                 # v: (flags, seq, t_send, f_s, w_s, E_in_s)
+        y = self._yv                 # v: (flags, session, echo, seq, t_send, f_s, w_s, E_in_s)
         y[YM_PEER_FAULT] = v[0] & W.FLAG_FAULT
-        y[YM_J_NEW] = v[1] - 1       # the slave's sample index
-        y[YM_F_NEW] = v[3]
-        y[YM_W_NEW] = v[4]
-        y[YM_E_NEW] = v[5]
+        y[YM_J_NEW] = v[3] - 1       # the slave's sample index
+        y[YM_F_NEW] = v[5]
+        y[YM_W_NEW] = v[6]
+        y[YM_E_NEW] = v[7]
         y[YM_NEW] = 1.0
 
     @property
@@ -627,6 +643,10 @@ class SlaveController(_Site):
         Gains, T, initial estimates (the plant sections are not used but for the initial filters).
     limits : SiteLimits, optional
         Default :meth:`SiteLimits.from_config`.
+    key : bytes, optional
+        The pre-shared key (at least 16 bytes, :func:`uwteleop.deploy.session.load_key`): every message
+        authenticated (HMAC-SHA256); both sites need the same.  None: the insecure mode (no tag;
+        anyone on the network can drive the site: docs/deployment.md).
     """
 
     SITE, PEER = "slave", "master"
@@ -640,10 +660,10 @@ class SlaveController(_Site):
         return the packet as :func:`uwteleop.blocks.channel.slave_send` writes it (f_s, the slave
         port's E_in so far; the wave comes with the command's message)."""
         if self._measure(t, x_s, v_s, f_s):
-            self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_S2M, 1, 0, self._seq_out, t,
-                       f_s, 0.0, self._zcv[C.ZC_E_IN_S])
-            self._crc_into(self._buf, self._crc_at, _crc32(self._crc_view))
-            return bytes(self._buf)
+            lk = self._link
+            self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_S2M, 1, self._flags0, lk.session,
+                       lk.peer, self._seq_out, t, f_s, 0.0, self._zcv[C.ZC_E_IN_S])
+            return self._seal()
         return self._faulty_message()
 
     def _measure(self, t, x_s, v_s, f_s) -> bool:
@@ -670,7 +690,7 @@ class SlaveController(_Site):
     def _faulty_message(self) -> bytes:
         """The packet of a site in its fault state: the flag, zeros."""
         self._flag = W.FLAG_FAULT
-        return self._out_codec.encode(self._seq_out, 0.0, W.FLAG_FAULT, *([0.0] * self._out_codec.n_values))
+        return self._link.encode(self._seq_out, 0.0, W.FLAG_FAULT, [0.0] * self._out_codec.n_values)
 
     def command(self, msg=None) -> tuple[float, bytes]:
         """(tau_s [N], the message for the master) at the last published sample, after taking ``msg``."""
@@ -682,10 +702,10 @@ class SlaveController(_Site):
         if self._flag or self._sv[Z.S_FAULT] != 0.0:
             return self._ov[0], self._faulty_message()
         r = self._rbv                               # the packet the channel's slave port made
-        self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_S2M, 1, 0, self._seq_out,
-                   self._yv[YS_T], r[0], r[1], r[2])
-        self._crc_into(self._buf, self._crc_at, _crc32(self._crc_view))
-        return self._ov[0], bytes(self._buf)
+        lk = self._link
+        self._pack(self._buf, 0, W.MAGIC, W.WIRE_VERSION, W.KIND_S2M, 1, self._flags0, lk.session, lk.peer,
+                   self._seq_out, self._yv[YS_T], r[0], r[1], r[2])
+        return self._ov[0], self._seal()
 
     def update(self, t, x_s, v_s, f_s, msg=None) -> tuple[float, bytes]:
         """One sample: (tau_s [N], message for the master)."""
@@ -695,14 +715,14 @@ class SlaveController(_Site):
         return self.command(None)
 
     def _take(self, v) -> None:
-        y = self._yv                 # v: (flags, seq, t_send, x_m, v_m, a_m, u_m, E_in_m)
+        y = self._yv                 # v: (flags, session, echo, seq, t_send, x_m, v_m, a_m, u_m, E_in_m)
         y[YS_PEER_FAULT] = v[0] & W.FLAG_FAULT
-        y[YS_J_NEW] = v[1] - 1       # the master's sample index
-        y[YS_XM_NEW] = v[3]
-        y[YS_VM_NEW] = v[4]
-        y[YS_AM_NEW] = v[5]
-        y[YS_UM_NEW] = v[6]
-        y[YS_EM_NEW] = v[7]
+        y[YS_J_NEW] = v[3] - 1       # the master's sample index
+        y[YS_XM_NEW] = v[5]
+        y[YS_VM_NEW] = v[6]
+        y[YS_AM_NEW] = v[7]
+        y[YS_UM_NEW] = v[8]
+        y[YS_EM_NEW] = v[9]
         y[YS_NEW] = 1.0
 
     @property

@@ -1,0 +1,343 @@
+"""The session protocol and authentication of the two sites (issue 21, :mod:`uwteleop.deploy.session`).
+
+The sites run in process against the simulated devices over a link with a delay (messages in flight),
+as a deployment's would be.  What is asserted is what a rig needs: a reset of both sites with messages
+in flight resumes (before: each site faulted on the other's old fault flags for ever), forged,
+replayed and unauthenticated packets never change a command (compared bit for bit with the run without
+them), one forged packet never stops the pair, and mismatched keys never link.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+import pytest
+
+import uwteleop
+from uwteleop.deploy import MasterController, SiteLimits, SlaveController
+from uwteleop.deploy import session as SN
+from uwteleop.deploy import wire as W
+from uwteleop.deploy.devices import SimMasterDevice, SimSlavePlant
+from uwteleop.errors import ConfigError
+
+T = 1e-3
+KEY = bytes(range(7, 39))                  # 32 bytes
+
+
+class DelayedLoop:
+    """The two sites, the simulated devices and a link of ``delay`` samples each way (a FIFO per
+    direction: what was sent at k arrives at k + delay).  ``inject(k) -> (to_slave, to_master)``: extra
+    datagrams that arrive at k before the genuine ones (an attacker); ``before(k, loop)``: e.g. resets."""
+
+    def __init__(self, cfg, n, delay=5, key_m=None, key_s=None):
+        self.dev, self.plant = SimMasterDevice(cfg, n), SimSlavePlant(cfg, n)
+        self.lim = SiteLimits.from_config(cfg)
+        self.m = MasterController(cfg, self.lim, key=key_m).activate()
+        self.s = SlaveController(cfg, self.lim, key=key_s).activate()
+        self.delay = delay
+        self.fwd = collections.deque([None] * delay)
+        self.bwd = collections.deque([None] * delay)
+        self.sent_m, self.sent_s = [], []
+        self.k = 0
+        self.log = collections.defaultdict(list)
+
+    def run(self, n, inject=None, before=None):
+        for _ in range(n):
+            k = self.k
+            if before is not None:
+                before(k, self)
+            t = k * T
+            extra_s, extra_m = inject(k, self) if inject is not None else ((), ())
+            for msg in extra_m:
+                self.m.receive(msg)
+            for msg in extra_s:
+                self.s.receive(msg)
+            x_m, v_m, f_h, a_m = self.dev.read()
+            x_s, v_s, f_s = self.plant.read()
+            u, to_slave = self.m.update(t, x_m, v_m, f_h, self.bwd.popleft(), a_m)
+            tau, to_master = self.s.update(t, x_s, v_s, f_s, self.fwd.popleft())
+            self.fwd.append(to_slave)
+            self.bwd.append(to_master)
+            self.sent_m.append(to_slave)
+            self.sent_s.append(to_master)
+            for key, val in (("t", t), ("x_m", x_m), ("x_s", x_s), ("u", u), ("tau", tau),
+                             ("sat_s", self.s.saturated), ("sat_m", self.m.saturated),
+                             ("fault_m", self.m.fault is not None), ("fault_s", self.s.fault is not None),
+                             ("rx_m", self.m.stats["received"]), ("rx_s", self.s.stats["received"])):
+                self.log[key].append(val)
+            self.dev.write(u)
+            self.plant.write(tau)
+            self.k += 1
+        return {key: np.array(val) for key, val in self.log.items()}
+
+
+def longest_run(flags) -> int:
+    best = cur = 0
+    for f in flags:
+        cur = cur + 1 if f else 0
+        best = max(best, cur)
+    return best
+
+
+@pytest.mark.parametrize("key", [None, KEY], ids=["insecure", "authenticated"])
+@pytest.mark.parametrize("scenario", ["free", "contact"])
+def test_a_reset_of_both_sites_with_messages_in_flight_resumes_within_200_ms(scenario, key):
+    """Both sites reset at the same sample with 5 samples in flight each way (issue 21: before, each
+    received the other's pre-reset messages with the fault flag first and faulted on them for ever):
+    the messages of the old sessions are dropped, each site obeys the other's new session within
+    200 ms, no command saturates, and the arm tracks the master again."""
+    n, k_reset = 3000, 1200
+    cfg = uwteleop.simulate(scenario, **{"sim.t_final": n * T}).config
+
+    def reset(k, lp):
+        if k == k_reset:
+            lp.m.reset()
+            lp.s.reset()
+    loop = DelayedLoop(cfg, n + 1, key_m=key, key_s=key)
+    log = loop.run(n, before=reset)
+    assert loop.m.fault is None and loop.s.fault is None
+    assert not log["fault_m"].any() and not log["fault_s"].any()
+    assert log["sat_s"].sum() == 0 and log["sat_m"].sum() == 0
+    for side in ("rx_m", "rx_s"):          # the first message obeyed after the reset
+        after = np.flatnonzero(log[side][k_reset:] > log[side][k_reset - 1])
+        assert after.size and after[0] * T <= 0.2, (side, after[:1])
+    dropped = loop.s.dropped_by_reason
+    assert dropped["does not echo this session"] + dropped["peer not yet resumed"] > 0   # in flight
+    sel = log["t"] > k_reset * T + 0.5
+    assert np.abs(log["x_s"][sel] - log["x_m"][sel]).max() < 5e-3
+
+
+def test_authenticated_sites_track_as_the_insecure_ones_after_their_handshake():
+    """With a key the first message each site obeys is the peer's echo of its own fresh session (a round
+    trip: 2 x 5 samples here), so the start differs; after it the run tracks as without a key."""
+    n = 2000
+    cfg = uwteleop.simulate("contact", **{"sim.t_final": n * T}).config
+    plain = DelayedLoop(cfg, n + 1).run(n)
+    keyed_loop = DelayedLoop(cfg, n + 1, key_m=KEY, key_s=KEY)
+    keyed = keyed_loop.run(n)
+    assert keyed_loop.m.fault is None and keyed_loop.s.fault is None
+    assert keyed_loop.m.stats["rejected"] == keyed_loop.s.stats["rejected"] == 0
+    first = np.flatnonzero(keyed["rx_s"] > 0)[0]
+    assert first <= 2 * 5 + 2                     # a round trip of the 5-sample link, and a sample
+    e_plain = np.abs(plain["x_s"] - plain["x_m"])[500:]
+    e_keyed = np.abs(keyed["x_s"] - keyed["x_m"])[500:]
+    assert e_keyed.max() < 2.0 * e_plain.max() + 1e-4
+
+
+def _forgeries(k, loop):
+    """What an attacker on the network sends at sample k: messages built with the project's codec but
+    without the key (plain, and with a wrong key), recorded authentic messages replayed (an old one of
+    this session, and one from before the reset of k = 600), a far-future sequence number, a NaN
+    payload, a fake hello of a new session."""
+    m2s, s2m = W.Codec(W.KIND_M2S, 1), W.Codec(W.KIND_S2M, 1)
+    m2s_t, s2m_t = W.Codec(W.KIND_M2S, 1, tag=True), W.Codec(W.KIND_S2M, 1, tag=True)
+    wrong = b"w" * 32
+    to_s = [m2s.encode(k + 1, k * T, 0, 0.3, 5.0, 0.0, 0.0, 0.0, session=loop.m.session, echo=loop.s.session),
+            m2s_t.encode(2**60, k * T, 0, 0.3, 5.0, 0.0, 0.0, 0.0, session=loop.m.session,
+                         echo=loop.s.session, key=wrong),
+            m2s_t.encode(k + 1, k * T, 0, float("nan"), 0.0, 0.0, 0.0, 0.0, session=loop.m.session,
+                         echo=loop.s.session, key=wrong),
+            m2s_t.encode(0, 0.0, W.FLAG_FAULT, *[0.0] * 5, session=12345, key=wrong)]
+    to_m = [s2m.encode(k + 1, k * T, 0, -900.0, 0.0, 0.0, session=loop.s.session, echo=loop.m.session),
+            s2m_t.encode(k + 1, k * T, W.FLAG_FAULT, 0.0, 0.0, 0.0, session=loop.s.session,
+                         echo=loop.m.session, key=wrong)]
+    if k > 50:                                      # replays of what the link carried
+        to_s += [loop.sent_m[k - 50], loop.sent_m[10]]
+        to_m += [loop.sent_s[k - 50], loop.sent_s[10]]
+    return to_s, to_m
+
+
+def test_forged_replayed_and_unauthenticated_packets_never_change_a_command():
+    """Authenticated sites with an attacker injecting, every sample, forged packets (no key, a wrong
+    key: a far-future sequence number, a NaN, a fake hello with the fault flag, -900 N) and replays of
+    recorded authentic messages (stale ones of this session, and ones from before a reset of both
+    sites): every command is bit for bit the command of the same run without the attacker, no site
+    faults, and each forgery is counted by its reason."""
+    n = 1500
+
+    def reset(k, lp):
+        if k == 600:
+            lp.m.reset()
+            lp.s.reset()
+    cfg = uwteleop.simulate("contact", **{"sim.t_final": n * T}).config
+    clean = DelayedLoop(cfg, n + 1, key_m=KEY, key_s=KEY).run(n, before=reset)
+    attacked_loop = DelayedLoop(cfg, n + 1, key_m=KEY, key_s=KEY)
+    attacked = attacked_loop.run(n, inject=_forgeries, before=reset)
+    # the sessions are random: both runs resume after the reset at the same sample all the same
+    np.testing.assert_array_equal(attacked["u"], clean["u"])
+    np.testing.assert_array_equal(attacked["tau"], clean["tau"])
+    m, s = attacked_loop.m, attacked_loop.s
+    assert m.fault is None and s.fault is None and not attacked["fault_s"].any()
+    assert s.rejected_by_reason["not authenticated"] == n
+    assert s.rejected_by_reason["wrong authentication tag"] == 3 * n
+    assert m.rejected_by_reason["not authenticated"] == n
+    assert m.rejected_by_reason["wrong authentication tag"] == n
+    assert s.dropped_by_reason["duplicate or stale"] > 0          # this session's replays
+    assert s.dropped_by_reason["does not echo this session"] > 0 or \
+        s.dropped_by_reason["another session"] > 0                # the ones from before the reset
+    assert s.stats["lost"] == 0 and m.stats["lost"] == 0          # no forged sequence number counted
+
+
+def test_one_forged_packet_never_stops_the_pair_even_without_a_key():
+    """The insecure mode cannot refuse a forgery (anyone can compute a CRC), but one packet no longer
+    stops the pair: a far-future sequence number is dropped as a jump (before: every later genuine
+    message was "stale", the watchdog stopped both sites, and ``lost`` read 9.2e18)."""
+    n = 600
+    cfg = uwteleop.simulate("free", **{"sim.t_final": n * T}).config
+
+    def inject(k, lp):
+        if k != 300:
+            return (), ()
+        c = W.Codec(W.KIND_M2S, 1)
+        return [c.encode(2**63, k * T, 0, 0.0, 0.0, 0.0, 0.0, 0.0, session=lp.m.session,
+                         echo=lp.s.session)], ()
+    loop = DelayedLoop(cfg, n + 1)
+    loop.run(n, inject=inject)
+    assert loop.m.fault is None and loop.s.fault is None
+    assert loop.s.dropped_by_reason["sequence number jump"] == 1
+    assert loop.s.stats["lost"] == 0
+
+
+def test_sites_with_different_keys_never_link():
+    """Each rejects every message of the other by its tag, obeys none, and the watchdog stops both with
+    "link lost" (the safe command), never a command driven by the other."""
+    n = 400
+    cfg = uwteleop.simulate("free", **{"sim.t_final": n * T}).config
+    loop = DelayedLoop(cfg, n + 1, key_m=KEY, key_s=b"another key of 32 bytes, not it!")
+    log = loop.run(n)
+    assert loop.m.stats["received"] == loop.s.stats["received"] == 0
+    assert loop.s.rejected_by_reason["wrong authentication tag"] == n - loop.delay
+    assert loop.s.fault.startswith("link lost") and loop.m.fault.startswith("link lost")
+    assert np.abs(log["tau"]).max() <= loop.lim.tau_max and np.all(np.isfinite(log["u"]))
+
+
+@pytest.mark.parametrize("key,match", [
+    (b"short", "5 bytes; a pre-shared key needs at least 16"),
+    ("a text key of 20 b", "must be bytes"),
+    (12345, "must be bytes")])
+def test_bad_keys_are_refused_with_what_is_allowed(key, match):
+    with pytest.raises(ConfigError, match=match):
+        SlaveController(uwteleop.Config(), key=key)
+
+
+def test_load_key_names_the_file(tmp_path):
+    with pytest.raises(ConfigError, match="--key .*nothing.key.*cannot read it"):
+        SN.load_key(tmp_path / "nothing.key")
+    (tmp_path / "short.key").write_bytes(b"0123456789")
+    with pytest.raises(ConfigError, match="short.key.*10 bytes"):
+        SN.load_key(tmp_path / "short.key")
+    (tmp_path / "ok.key").write_bytes(KEY)
+    assert SN.load_key(tmp_path / "ok.key") == KEY
+
+
+def test_sessions_are_fresh_and_never_zero():
+    s = SlaveController(uwteleop.Config()).activate()
+    seen = {s.session}
+    for _ in range(50):
+        s.reset()
+        assert s.session != 0 and s.session not in seen
+        seen.add(s.session)
+
+
+# ------------------------------------------------------------------------------------------------
+# over the bridge: two processes on loopback
+# ------------------------------------------------------------------------------------------------
+def _bridge():
+    import test_deploy_bridge as TB      # its process helpers (the tests directory is on sys.path)
+    return TB
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+@pytest.mark.timeout(420)
+def test_authenticated_sites_over_loopback_ride_through_forgeries_and_a_reset_of_both(tmp_path):
+    """``serve --key`` on both sites, 6 s of contact on loopback, with a forger sending packets built
+    with the project's codec (without the key, and with a wrong one) to the slave's port every 2 ms,
+    and both sites reset by SIGUSR1 at ~3 s: no fault on either site, every forgery rejected by its
+    reason, the slave obeys the master's new session within 200 ms of its reset (its logged x_m moves
+    again), and no torque beyond its limit."""
+    import json
+    import signal
+    import socket
+    import threading
+    import time
+
+    TB = _bridge()
+    key_file = tmp_path / "link.key"
+    key_file.write_bytes(KEY)
+    port = TB.free_port()
+    procs = TB.Processes(tmp_path)
+    stop = threading.Event()
+
+    def forge():
+        m2s, tagged = W.Codec(W.KIND_M2S, 1), W.Codec(W.KIND_M2S, 1, tag=True)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            k = 1
+            while not stop.is_set():
+                for msg in (m2s.encode(k, 0.0, 0, 0.5, 9.0, 0.0, 0.0, 0.0, session=k),
+                            tagged.encode(k, 0.0, 0, 0.5, 9.0, 0.0, 0.0, 0.0, session=k, key=b"x" * 32)):
+                    sock.sendto(msg, ("127.0.0.1", port))
+                k += 1
+                time.sleep(0.002)
+    common = ["--scenario", "contact", "--duration", "6", "--wait", "120", "--timeout", "1.0",
+              "--key", str(key_file)]
+    try:
+        slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
+                            *common)
+        master = procs.start("master", "master", "--connect", f"127.0.0.1:{port}", "--out",
+                             str(tmp_path / "m"), *common)
+        deadline = time.monotonic() + 200
+        while "running" not in procs.stderr("slave") or "running" not in procs.stderr("master"):
+            assert time.monotonic() < deadline and slave.poll() is None and master.poll() is None, \
+                procs.stderr("slave") + procs.stderr("master")
+            time.sleep(0.02)
+        th = threading.Thread(target=forge, daemon=True)
+        th.start()
+        time.sleep(3.0)
+        slave.send_signal(signal.SIGUSR1)
+        master.send_signal(signal.SIGUSR1)
+        assert master.wait(timeout=120) == 0, procs.stderr("master")
+        assert slave.wait(timeout=60) == 0, procs.stderr("slave")
+    finally:
+        stop.set()
+        procs.stop_all()
+    assert "insecure mode" not in procs.stderr("slave")
+    ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
+    ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
+    assert ss["authenticated"] and ms["authenticated"]
+    assert ss["faults"] == [] and ms["faults"] == [], (ss["faults"], ms["faults"])
+    assert ss["rejected_by_reason"]["not authenticated"] > 100
+    assert ss["rejected_by_reason"]["wrong authentication tag"] > 100
+    traj = TB.read_csv(tmp_path / "s" / "trajectory.csv")
+    t = traj["t"]
+    reset_line = [ln for ln in procs.stderr("slave").splitlines() if "reset at t =" in ln]
+    t_reset = float(reset_line[0].split("t = ")[1].split(" s")[0])
+    moved = np.flatnonzero((t > t_reset) & (np.r_[0.0, np.abs(np.diff(traj["x_m"]))] > 0.0))
+    assert moved.size and t[moved[0]] - t_reset <= 0.2, (t_reset, t[moved[:1]])
+    assert np.abs(traj["tau_s"]).max() <= 1000.0
+
+
+@pytest.mark.serial
+def test_a_master_with_another_key_is_refused_at_the_hello_by_reason(capsys, tmp_path):
+    """A keyed slave given hellos with a wrong tag waits for a valid one, then stops with one line that
+    names the reason (exit code 2); it never starts its loop for them."""
+    import threading
+
+    TB = _bridge()
+    key_file = tmp_path / "link.key"
+    key_file.write_bytes(KEY)
+    hello = W.Codec(W.KIND_M2S, 1, tag=True).encode(0, 0.0, 0, *[0.0] * 5, session=5, key=b"y" * 32)
+    port = TB.free_port()
+    stop = threading.Event()
+    th = threading.Thread(target=TB._sender, args=(port, hello, stop), daemon=True)
+    th.start()
+    try:
+        code, err, elapsed = TB.run_cli(capsys, "slave", "--listen", f"127.0.0.1:{port}", "--wait", "1.5",
+                                        "--key", str(key_file))
+    finally:
+        stop.set()
+        th.join()
+    assert code == 2 and elapsed < 1.5 + 5.0
+    assert len([e for e in err if e.startswith("error:")]) == 1
+    assert "(last: wrong authentication tag)" in err[-1], err
