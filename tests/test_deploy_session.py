@@ -341,3 +341,62 @@ def test_a_master_with_another_key_is_refused_at_the_hello_by_reason(capsys, tmp
     assert code == 2 and elapsed < 1.5 + 5.0
     assert len([e for e in err if e.startswith("error:")]) == 1
     assert "(last: wrong authentication tag)" in err[-1], err
+
+
+# ------------------------------------------------------------------------------------------------
+# settings agreed at the hello
+# ------------------------------------------------------------------------------------------------
+def test_the_settings_datagram_round_trips_and_refuses_tampering():
+    settings = {"sim.T": 0.001, "channel.passivity": "wave", "n": 3, "pose.tip": [0.0, 0.1, 0.0]}
+    for key in (None, KEY):
+        msg = SN.settings_message(settings, 77, key)
+        assert SN.parse_settings(msg, key) == settings
+        assert SN.parse_settings(msg, b"z" * 32 if key else KEY) is None        # other key / no key
+        bad = bytearray(msg)
+        bad[50] ^= 1
+        assert SN.parse_settings(bytes(bad), key) is None                       # CRC
+    assert W.header(SN.settings_message(settings, 77, None)) is None          # not a control message
+    line = SN.settings_mismatch({"sim.T": 0.001, "channel.passivity": "none", "n": 3},
+                                {"sim.T": 0.002, "channel.passivity": "none", "n": 3, "extra": 1},
+                                "this slave", "the master at 1.2.3.4:5")
+    assert line == ("settings mismatch: extra = 1 (the master at 1.2.3.4:5) / '(none)' (this slave); "
+                    "sim.T = 0.002 (the master at 1.2.3.4:5) / 0.001 (this slave); both sites need the "
+                    "same (docs/deployment.md)")
+    assert SN.settings_mismatch(settings, dict(settings), "a", "b") is None
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+@pytest.mark.timeout(420)
+@pytest.mark.parametrize("slave_set,master_set,key", [
+    (["--set", "channel.passivity=wave", "--set", "channel.delay_fwd=0.01",
+      "--set", "channel.delay_bwd=0.01"], [], "channel.passivity = 'none' (the master at 127.0.0.1:"),
+    ([], ["--set", "sim.T=0.002"], "sim.T = 0.002 (the master at 127.0.0.1:")])
+def test_sites_with_other_settings_refuse_each_other_at_the_hello_naming_the_keys(tmp_path, slave_set,
+                                                                                 master_set, key):
+    """The issue's two cases: a wave slave and a master without a passivity layer, and a 500 Hz master
+    against a 1 kHz slave. Each site stops before its loop with one line naming the differing keys
+    (exit code 2); neither runs a sample."""
+    import time
+
+    TB = _bridge()
+    port = TB.free_port()
+    procs = TB.Processes(tmp_path)
+    try:
+        slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--scenario", "contact",
+                            "--wait", "120", *slave_set)
+        deadline = time.monotonic() + 200
+        while "listening" not in procs.stderr("slave"):
+            assert time.monotonic() < deadline and slave.poll() is None, procs.stderr("slave")
+            time.sleep(0.02)
+        master = procs.start("master", "master", "--connect", f"127.0.0.1:{port}", "--scenario", "contact",
+                             "--wait", "60", *master_set)
+        assert slave.wait(timeout=120) == 2, procs.stderr("slave")
+        assert master.wait(timeout=120) == 2, procs.stderr("master")
+    finally:
+        procs.stop_all()
+    err_s = [ln for ln in procs.stderr("slave").splitlines() if ln.startswith("error:")]
+    err_m = [ln for ln in procs.stderr("master").splitlines() if ln.startswith("error:")]
+    assert len(err_s) == 1 and "settings mismatch: " in err_s[0] and key in err_s[0], err_s
+    assert len(err_m) == 1 and "settings mismatch: " in err_m[0] and "(the slave at 127.0.0.1:" in err_m[0]
+    assert "running" not in procs.stderr("slave") + procs.stderr("master")

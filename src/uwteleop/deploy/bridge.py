@@ -60,13 +60,20 @@ import numpy as np
 from ..errors import ConfigError, UwteleopError
 from . import safety as Z
 from . import wire as W
-from .session import load_key
+from .session import load_key, parse_settings, settings_message, settings_mismatch
 from .devices import DEVICES, NDOF_DEVICES, NDOF_PLANTS, PLANTS
 from .site import YM_F_S, YS_V_M, YS_X_M, MasterController, SlaveController
 
 __all__ = ["add_subcommand", "parse_address", "run_master", "run_slave"]
 
 HELLO_INTERVAL = 0.01         # s between the master's start-up hellos
+# the settings both sites must agree on, beside sim.T, the family and n (_Family.settings)
+AGREED_CHANNEL = ("passivity", "b_wave", "wave_filter", "tdpa_v_floor", "tdpa_b_max", "tdpa_drift_gain",
+                  "a_filter", "rate", "jitter_buffer", "mmt_memory", "mmt_f_contact", "mmt_settle",
+                  "mmt_surface_rate", "mmt_f_max", "mmt_k_max", "mmt_b_max")
+AGREED_1DOF = ("master.x0", "master.v0")
+AGREED_NDOF = ("arm.slave", "arm.master", "master.k_pos", "master.k_force", "master.mapping", "pose.master",
+               "pose.length", "pose.k_rot", "pose.k_torque", "pose.clutch", "pose.tip", "pose.op_rot")
 MAX_DATAGRAM = 2048
 RECV_MAX = 32                 # datagrams a period takes from the socket at most (the peer sends one)
 ANSWER_EVERY = 0.5            # s between two answers to a master of another family at one address
@@ -171,6 +178,26 @@ class _Family:
         if n != self.n or (seq == 0 and ndof != self.ndof):
             return _family_text(n, ndof)
         return None
+
+    def settings(self) -> dict:
+        """The settings both sites must agree on (the bridge's start-up exchange,
+        :func:`~.session.settings_message`): the period, the channel's passivity layer and its parameters
+        and, per family, what the slave's reference takes from the master's configuration."""
+        if getattr(self, "_settings", None) is not None:
+            return dict(self._settings)
+        keys = ("sim.T", *(f"channel.{k}" for k in AGREED_CHANNEL),
+                *(AGREED_NDOF if self.ndof else AGREED_1DOF))
+        out = self._settings = {"family": "ndof" if self.ndof else "1dof", "n": self.n}
+        for key in keys:
+            try:
+                value = self.cfg.get(key)
+            except (KeyError, AttributeError, ConfigError):
+                continue
+            out[key] = np.asarray(value).tolist() if isinstance(value, (tuple, list, np.ndarray)) else value
+        return dict(out)
+
+    def settings_message(self) -> bytes:
+        return settings_message(self.settings(), self.link.session if self.link else 0, self.key)
 
     def mismatch_error(self, peer_text: str, addr) -> UwteleopError:
         peer = "master" if self.is_slave else "slave"
@@ -442,6 +469,26 @@ def _open_socket(bind=None, connect=None) -> socket.socket:
     return sock
 
 
+_SETTINGS_KIND = bytes((W.KIND_SETTINGS,))
+
+
+def _remember(answered: dict, addr, when: float) -> None:
+    """When ``addr`` was answered (a bounded table: a flood from many addresses cannot grow it)."""
+    if len(answered) >= 64:
+        answered.clear()
+    answered[addr] = when
+
+
+def _answer_settings(sock, fam: _Family, addr) -> None:
+    """This slave's settings to a master of other settings (so that it can name them too)."""
+    msg = fam.settings_message()
+    for _ in range(3):                        # UDP: a lost answer would leave the master guessing
+        try:
+            sock.sendto(msg, addr)
+        except OSError:
+            break
+
+
 def _answer_mismatch(sock, fam: _Family, data, addr) -> str | None:
     """A master's message of another family: answer with this slave's hello (so that the master can
     name the mismatch too) and return the master's family; None for anything else."""
@@ -461,6 +508,8 @@ def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None 
     slave's family: else each site says so, see :func:`_answer_mismatch`; authentic with a key: the
     controller's :class:`~.session.Link` ``link`` checks it)."""
     junk = [0, ""]
+    agreed = fam is None              # the master's settings heard and equal to this slave's
+    hello = None
     deadline = time.monotonic() + wait
     while time.monotonic() < deadline and not sig.stop:
         try:
@@ -472,8 +521,22 @@ def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None 
             peer = _answer_mismatch(sock, fam, data, addr)
             if peer is not None:
                 raise fam.mismatch_error(peer, addr)
+            theirs = parse_settings(data, link.key)
+            if theirs is not None:
+                line = settings_mismatch(fam.settings(), theirs, "this slave", f"the master at {addr[0]}:"
+                                                                                 f"{addr[1]}")
+                if line is not None:
+                    _answer_settings(sock, fam, addr)
+                    raise UwteleopError(line)
+                agreed = True
+                if hello is not None:
+                    return hello
+                continue
         if link.valid(data):
-            return addr, data
+            if agreed:
+                return addr, data
+            hello = (addr, data)          # the settings come with the next hellos
+            continue
         _refuse(data, addr, link, junk)
     if junk[0]:
         raise UwteleopError(f"the peer sent {junk[0]} packets that are not uwteleop master messages "
@@ -488,6 +551,7 @@ def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
     socket bound there yet: a slave still starting, loading its arm) is retried until --wait; only
     then is it the error."""
     junk = [0, ""]
+    settings = fam.settings_message() if fam is not None else None
     refused = -math.inf             # when a hello was last refused (no socket bound there)
     deadline = time.monotonic() + wait
     next_hello = 0.0
@@ -497,6 +561,8 @@ def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
         try:
             if now >= next_hello:
                 sock.send(hello)
+                if settings is not None:
+                    sock.send(settings)
                 next_hello = now + HELLO_INTERVAL
             data = sock.recv(MAX_DATAGRAM)
         except BlockingIOError:
@@ -512,6 +578,12 @@ def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
             other = fam.mismatch(data)
             if other is not None:
                 raise fam.mismatch_error(other, peer)
+            theirs = parse_settings(data, link.key)
+            if theirs is not None:
+                line = settings_mismatch(fam.settings(), theirs, "this master", f"the slave at {where}")
+                if line is not None:
+                    raise UwteleopError(line)
+                continue
         if link.valid(data):
             flags, seq = link.inc.decode(data)[:2]
             if flags & W.FLAG_FAULT or seq == 0:
@@ -589,14 +661,24 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
                 break
             if is_slave:
                 data, addr = got
+                if data[5:6] == _SETTINGS_KIND and data[:4] == W.MAGIC:
+                    # a master starting up sends its settings with its hellos: other ones are told, once
+                    # per ANSWER_EVERY (they are not control messages: not the controller's to count)
+                    if start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
+                        theirs = parse_settings(data, link.key)
+                        line = None if theirs is None else settings_mismatch(fam.settings(), theirs,
+                                                                             "this slave", "it")
+                        if line is not None:
+                            _answer_settings(sock, fam, addr)
+                            _remember(answered, addr, start)
+                            _say(site, f"refused the master at {addr[0]}:{addr[1]}: {line}")
+                    continue
                 if receive(data) or link.adopted:
                     peer = addr                   # answer the peer the session protocol heard
                 elif not link.valid(data) and start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
                     other = _answer_mismatch(sock, fam, data, addr)   # another family: tell it (it stops)
                     if other is not None:
-                        if len(answered) >= 64:
-                            answered.clear()
-                        answered[addr] = start
+                        _remember(answered, addr, start)
                         _say(site, f"refused the master at {addr[0]}:{addr[1]}: it runs {other}")
             else:
                 receive(got)

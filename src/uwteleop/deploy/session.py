@@ -34,14 +34,18 @@ that layer (docs/deployment.md).
 
 from __future__ import annotations
 
+import hmac
+import json
 import secrets
+import struct
 import zlib
 from pathlib import Path
 
 from ..errors import ConfigError
 from . import wire as W
 
-__all__ = ["Link", "KEY_MIN", "SEQ_JUMP_MAX", "DROP_REASONS", "load_key", "check_key"]
+__all__ = ["Link", "KEY_MIN", "SEQ_JUMP_MAX", "DROP_REASONS", "load_key", "check_key", "settings_message",
+           "parse_settings", "settings_mismatch"]
 
 KEY_MIN = 16                  # bytes of a pre-shared key at least (128 bits)
 SEQ_JUMP_MAX = 1 << 20        # a linked peer's sequence number jumps by this much at most (17 min at 1 kHz)
@@ -177,3 +181,58 @@ class Link:
         """:meth:`wire.Codec.seal` of the out codec's buffer, packed by the caller (the 1-DOF site's
         inlined packing), with this site's key."""
         return self.out.seal(self.key)
+
+
+# -- the settings both sites must agree on (the bridge's start-up) -----------------------------------
+SETTINGS_MAX = 1400           # bytes of a settings datagram at most (one UDP datagram on any link)
+_SETTINGS = struct.Struct("<4sBBBBQQQd")
+
+
+def settings_message(settings: dict, session: int, key: bytes | None) -> bytes:
+    """The datagram that carries the settings a site runs with (``wire.KIND_SETTINGS``): the wire
+    header (sequence number 0, n = 0), the settings as canonical JSON, the tag with a key, the CRC.
+    The bridge sends it with every hello; a slave answers a master of other settings with its own."""
+    body = json.dumps(settings, sort_keys=True, separators=(",", ":")).encode()
+    flags = W.FLAG_TAG if key is not None else 0
+    head = _SETTINGS.pack(W.MAGIC, W.WIRE_VERSION, W.KIND_SETTINGS, 0, flags, session, 0, 0, 0.0)
+    msg = head + body
+    if key is not None:
+        msg += hmac.digest(key, msg, "sha256")[:W.TAG_SIZE]
+    msg += struct.pack("<I", zlib.crc32(msg))
+    if len(msg) > SETTINGS_MAX:
+        raise ConfigError(f"the settings to agree on take {len(msg)} bytes; at most {SETTINGS_MAX}")
+    return msg
+
+
+def parse_settings(msg, key: bytes | None) -> dict | None:
+    """The settings of a valid settings datagram (our version, CRC, and the tag with ``key``), else
+    None."""
+    if not isinstance(msg, (bytes, bytearray)) or len(msg) < _SETTINGS.size + 4 or len(msg) > SETTINGS_MAX:
+        return None
+    magic, version, kind, _, flags, _, _, _, _ = _SETTINGS.unpack_from(msg)
+    if magic != W.MAGIC or version != W.WIRE_VERSION or kind != W.KIND_SETTINGS:
+        return None
+    if zlib.crc32(msg) != W.CRC_RESIDUE or bool(flags & W.FLAG_TAG) != (key is not None):
+        return None
+    end = len(msg) - 4
+    if key is not None:
+        end -= W.TAG_SIZE
+        if not hmac.compare_digest(hmac.digest(key, bytes(msg[:end]), "sha256")[:W.TAG_SIZE],
+                                   bytes(msg[end:end + W.TAG_SIZE])):
+            return None
+    try:
+        out = json.loads(bytes(msg[_SETTINGS.size:end]))
+    except ValueError:
+        return None
+    return out if isinstance(out, dict) else None
+
+
+def settings_mismatch(mine: dict, theirs: dict, me: str, peer: str) -> str | None:
+    """One line naming every key whose value differs (or that only one side has), or None if they
+    agree."""
+    keys = sorted(set(mine) | set(theirs))
+    diff = [k for k in keys if mine.get(k, "(none)") != theirs.get(k, "(none)")]
+    if not diff:
+        return None
+    parts = [f"{k} = {theirs.get(k, '(none)')!r} ({peer}) / {mine.get(k, '(none)')!r} ({me})" for k in diff]
+    return "settings mismatch: " + "; ".join(parts) + "; both sites need the same (docs/deployment.md)"

@@ -54,6 +54,7 @@ MAGIC = b"UWTP"
 WIRE_VERSION = 2
 KIND_M2S = 1
 KIND_S2M = 2
+KIND_SETTINGS = 3           # the bridge's start-up datagram of settings (deploy.session.settings_message)
 FLAG_FAULT = 1
 FLAG_NDOF = 2
 FLAG_TAG = 4
