@@ -44,6 +44,8 @@ PLUGINS = {
     "sweep": ("uwteleop.study.cli", "add_subcommands", "parameter sweep from a study TOML file"),
     "montecarlo": ("uwteleop.study.cli", "add_subcommands", "Monte Carlo study from a study TOML file"),
     "serve": ("uwteleop.deploy.bridge", "add_subcommand", "run the master or the slave site over UDP"),
+    "emulate": ("uwteleop.deploy.reach", "add_subcommand",
+                "a simulated arm behind its real protocol (the Reach Alpha 5, for serve --plant alpha5)"),
     "report": ("uwteleop.htmlreport", "add_subcommand", "one self-contained HTML report of a run or study"),
     "app": ("uwteleop.app", "add_subcommand", "local page to tune gains live (Bokeh server, loopback)"),
 }

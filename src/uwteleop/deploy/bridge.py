@@ -41,6 +41,7 @@ that runs another scenario family or number of joints, limits <= 0), each one li
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
@@ -128,6 +129,8 @@ class _Family:
         self.device_name = device_name
         self.kind_out = W.KIND_S2M if self.is_slave else W.KIND_M2S
         self.kind_in = W.KIND_M2S if self.is_slave else W.KIND_S2M
+        self.device_options: dict = {}      # a real device's (--arm for --plant alpha5)
+        self.device = None
 
     def _device_class(self, registry: dict):
         try:
@@ -272,7 +275,7 @@ class _Ndof(_Family):
 
     def build(self):
         ctl, self._first = self._first or self.ctl_cls(self.cfg, self.limits), None
-        dev = self.device_cls(self.cfg, self.n_samples)
+        dev = self.device = self.device_cls(self.cfg, self.n_samples, **self.device_options)
         if getattr(dev, "n", self.n) != self.n:
             raise UwteleopError(f"--{'plant' if self.is_slave else 'device'} {self.device_name}: a device "
                                 f"of n = {dev.n} joints for {self.text}")
@@ -283,16 +286,21 @@ class _Ndof(_Family):
         from ..ndof.rbd import pack_chain, tool_kinematics
 
         ctl = self.ctl_cls(self.cfg, self.limits).activate()
-        dev = self.device_cls(self.cfg, 2)
+        # a real arm (``hardware``) is not commanded before the loop: the controller alone, at q0
+        dev = None if getattr(self.device_cls, "hardware", False) else self.device_cls(self.cfg, 2)
         if self.is_slave:
-            q, v, f = dev.read()
+            if dev is None:
+                q, v, f = ctl.S.q_s0.copy(), np.zeros(self.n), np.zeros(self.n)
+            else:
+                q, v, f = dev.read()
             cmd, _ = ctl.update(0.0, q, v, f, None)
             arm = ctl.S.slave_nom
         else:
             q, v, f, a = dev.read()
             cmd, _ = ctl.update(0.0, q, v, f, None, a)
             arm = ctl.S.master_nom
-        dev.write(cmd)
+        if dev is not None:
+            dev.write(cmd)
         ctl.receive(b"")
         tool_kinematics(pack_chain(arm), q, v)
 
@@ -659,6 +667,8 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    rejected_by_reason={k: v for k, v in ctl.rejected_by_reason.items() if v},
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
+    if hasattr(fam.device, "stats"):          # a real device's own counts (reach.ReachAlpha5)
+        metrics["device"] = fam.device.stats()
     metrics["simulated"] = _simulated(fam, duration)
     from ..provenance import versions
 
@@ -666,10 +676,29 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
 
 
+def _arm_option(args, site) -> dict:
+    """The options of a real device: ``--arm`` only with ``--plant alpha5``, and required by it."""
+    arm = getattr(args, "arm", None)
+    plant = getattr(args, "plant", None) if site == "slave" else None
+    if plant == "alpha5":
+        if arm is None:
+            raise ConfigError("--plant alpha5 needs --arm udp://HOST[:PORT] (the arm's address; its default "
+                              "port is 6789; `uwteleop emulate alpha5` serves one on loopback)")
+        from .reach import parse_arm_url
+
+        parse_arm_url(arm)
+        return {"arm": arm}
+    if arm is not None:
+        raise ConfigError(f"--arm {arm!r}: only for --plant alpha5 (a real arm's address); --plant "
+                          f"{plant} needs none")
+    return {}
+
+
 def _setup(args, site):
     from ..config.resolve import resolve_scenario
     from ..io.files import prepare_out_dir
 
+    options = _arm_option(args, site)
     cfg = resolve_scenario(args.scenario, args.config, args.set).config
     limits = Z.SiteLimits.from_config(cfg, f_max=args.f_max, tau_max=args.tau_max, timeout=args.timeout,
                                       safe_mode=args.safe_mode)
@@ -682,6 +711,11 @@ def _setup(args, site):
     n = int(round(args.duration / cfg.sim.T))
     device = args.plant if site == "slave" else args.device
     fam = _family(site, cfg, limits, device, n, args.scenario)
+    if options:
+        from .reach import joints_for
+
+        joints_for(cfg)                        # the arm's joints for this scenario, before any socket
+        fam.device_options = options
     return fam, cfg, out, n
 
 
@@ -702,8 +736,13 @@ def run_slave(args) -> int:
         plant.start()
         step, log_row = fam.bind(ctl, plant)
         log = np.zeros((n, len(fam.columns)))
-        n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                       args.spin * 1e-6, sig, log)
+        try:
+            n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
+                                           args.spin * 1e-6, sig, log)
+        except UwteleopError:                  # a device's fault (a real arm's link): leave it safe
+            with contextlib.suppress(UwteleopError):
+                plant.stop()
+            raise
         plant.stop()
     finally:
         sock.close()
@@ -764,7 +803,10 @@ def add_subcommand(sub) -> None:
         else:
             q.add_argument("--listen", required=True, metavar="HOST:PORT", help="address to listen on")
             q.add_argument("--plant", choices=sorted(set(PLANTS) | set(NDOF_PLANTS)), default="sim",
-                           help="slave plant (sim: slave + environment of the scenario, simulated)")
+                           help="slave plant (sim: slave + environment of the scenario, simulated; alpha5: "
+                                "the Reach Alpha 5 at --arm, an alpha3-* scenario)")
+            q.add_argument("--arm", default=None, metavar="udp://HOST[:PORT]",
+                           help="the real arm's address, for --plant alpha5 (default port 6789)")
         q.add_argument("--scenario", default="free",
                        help="scenario, 1-DOF (default free) or n-DOF (e.g. alpha3-contact)")
         _add_config_args(q)

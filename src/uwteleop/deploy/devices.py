@@ -333,4 +333,14 @@ class SimNdofSlavePlant(_SimNdof, NdofSlavePlant):
 DEVICES = {"sim": SimMasterDevice}
 PLANTS = {"sim": SimSlavePlant}
 NDOF_DEVICES = {"sim": SimNdofMasterDevice}
-NDOF_PLANTS = {"sim": SimNdofSlavePlant}
+
+
+def _reach_alpha5(cfg, n_samples: int, **options):
+    """The Reach Alpha 5 over its UDP protocol (:class:`uwteleop.deploy.reach.ReachAlpha5`; ``arm=``)."""
+    from .reach import ReachAlpha5
+
+    return ReachAlpha5(cfg, n_samples, **options)
+
+
+_reach_alpha5.hardware = True      # a real arm: the bridge warms up without commanding it
+NDOF_PLANTS = {"sim": SimNdofSlavePlant, "alpha5": _reach_alpha5}
