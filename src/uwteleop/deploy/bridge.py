@@ -700,6 +700,10 @@ def _setup(args, site):
 
     options = _arm_option(args, site)
     cfg = resolve_scenario(args.scenario, args.config, args.set).config
+    if options and hasattr(cfg, "arm"):       # the arm's joints for this n-DOF scenario, before any socket
+        from .reach import joints_for
+
+        joints_for(cfg)
     limits = Z.SiteLimits.from_config(cfg, f_max=args.f_max, tau_max=args.tau_max, timeout=args.timeout,
                                       safe_mode=args.safe_mode)
     for opt, value in (("--duration", args.duration), ("--wait", args.wait)):
@@ -712,10 +716,8 @@ def _setup(args, site):
     device = args.plant if site == "slave" else args.device
     fam = _family(site, cfg, limits, device, n, args.scenario)
     if options:
-        from .reach import joints_for
-
-        joints_for(cfg)                        # the arm's joints for this scenario, before any socket
-        fam.device_options = options
+        # a reply from the arm staler than the watchdog's channel.timeout is a fault, as a silent peer
+        fam.device_options = {**options, "timeout": limits.timeout}
     return fam, cfg, out, n
 
 

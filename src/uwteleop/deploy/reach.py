@@ -51,9 +51,10 @@ pose), and the sites' tracking will be worse than over the emulator.
 Sensing, once per period (the bridge's ``read()`` -> controller -> ``write(tau)``): ``write`` sends, in
 one datagram, the CURRENT demand of each joint and a REQUEST for its POSITION and VELOCITY; ``read``
 takes the answers (arrived during the period) and returns them.  A joint whose fresh answer has not
-arrived within ``timeout`` [s] of its request is a fault: the driver sends every joint a zero VELOCITY
-demand (the arm's own velocity loop holds it) and raises :class:`~uwteleop.errors.UwteleopError`
-naming the joint, so the site stops safe.  Frames that fail to decode are dropped and counted by
+arrived within ``timeout`` [s] of its request (``serve``: the watchdog's ``--timeout``) is a fault:
+the driver sends every joint a zero VELOCITY demand (the arm's own velocity loop holds it) and raises
+:class:`~uwteleop.errors.UwteleopError` naming the joint; ``serve`` then stops the plant and exits
+with that line (code 2).  Frames that fail to decode are dropped and counted by
 reason (:attr:`ReachAlpha5.rejected`); they are never used.
 
 The contact force f_s: the Alpha 5 has no force/torque sensor.  ``f_s_source`` (a callable returning
@@ -115,8 +116,8 @@ class FrameError(UwteleopError):
         super().__init__(f"Reach packet rejected: {reason}{': ' + detail if detail else ''}")
 
 
-def crc8(data: bytes) -> int:
-    """The protocol's CRC8: polynomial 0x4D reflected (0xB2), start 0x00, final XOR 0xFF."""
+def crc8_bitwise(data: bytes) -> int:
+    """The protocol's CRC8, bit by bit: polynomial 0x4D reflected (0xB2), start 0x00, final XOR 0xFF."""
     crc = 0
     for b in data:
         crc ^= b
@@ -125,24 +126,33 @@ def crc8(data: bytes) -> int:
     return crc ^ 0xFF
 
 
+# one byte at a time (the driver encodes and decodes ~10 packets a period): the bitwise CRC of each byte
+_CRC_TABLE = tuple(crc8_bitwise(bytes([b])) ^ 0xFF for b in range(256))
+
+
+def crc8(data: bytes) -> int:
+    """:func:`crc8_bitwise` by table (the tests check that the two agree on every byte)."""
+    crc = 0
+    table = _CRC_TABLE
+    for b in data:
+        crc = table[crc ^ b]
+    return crc ^ 0xFF
+
+
 def cobs_encode(data: bytes) -> bytes:
     """COBS (Cheshire and Baker 1999): ``data`` without zero bytes, one code byte per run of at most
     254 non-zero bytes (the delimiter 0x00 is not added)."""
     out = bytearray()
-    block = bytearray()
-    for b in data:
-        if b == 0:
-            out.append(len(block) + 1)
-            out += block
-            block.clear()
-        else:
-            block.append(b)
-            if len(block) == 254:           # a full run: code 0xFF, no zero implied after it
-                out.append(0xFF)
-                out += block
-                block.clear()
-    out.append(len(block) + 1)
-    out += block
+    runs = bytes(data).split(b"\x00")           # each run ends with a zero (the last: with the frame)
+    for k, run in enumerate(runs):
+        full = False
+        while len(run) >= 254:                  # a full run: code 0xFF, no zero implied after it
+            out.append(0xFF)
+            out += run[:254]
+            run, full = run[254:], True
+        if run or not full or k < len(runs) - 1:   # (a frame that ends with a full run ends there)
+            out.append(len(run) + 1)
+            out += run
     return bytes(out)
 
 
@@ -275,16 +285,17 @@ JOINTS = {"alpha3": (Joint("axis_e", 0x05, 1.0, 3.15), Joint("axis_d", 0x04, 1.0
                      Joint("axis_c", 0x03, 1.0, 0.0))}
 
 
-def joints_for(cfg) -> tuple[Joint, ...]:
-    """The joint map of the scenario's slave arm; ConfigError for an arm the driver cannot drive."""
+def joints_for(cfg, who: str = "--plant alpha5") -> tuple[Joint, ...]:
+    """The joint map of the scenario's slave arm; ConfigError (from ``who``) for an arm the driver
+    cannot drive."""
     arm = getattr(getattr(cfg, "arm", None), "slave", None)
     if arm in JOINTS:
         return JOINTS[arm]
     if arm == "alpha5":
-        raise ConfigError("--plant alpha5 with arm.slave = 'alpha5': that preset's wrist pitch joint is "
+        raise ConfigError(f"{who} with arm.slave = 'alpha5': that preset's wrist pitch joint is "
                           "ours, the Reach Alpha 5 has none, so its 5 model joints cannot be driven on the "
                           "arm; run an alpha3-* scenario (the arm's joints E, D, C)")
-    raise ConfigError(f"--plant alpha5 with arm.slave = {arm!r}: the Reach Alpha 5 driver drives the "
+    raise ConfigError(f"{who} with arm.slave = {arm!r}: the Reach Alpha 5 driver drives the "
                       f"{', '.join(JOINTS)} preset (its joints E, D, C); run an alpha3-* scenario")
 
 
@@ -380,7 +391,8 @@ class ReachAlpha5(NdofSlavePlant):
     arm : str
         ``udp://HOST[:PORT]``, the arm's address (port 6789 by default).
     timeout : float
-        [s] the longest wait for a joint's fresh POSITION and VELOCITY after their request (a fault).
+        [s] the longest wait for a joint's fresh POSITION and VELOCITY after their request (a fault);
+        ``serve`` passes the watchdog's ``channel.timeout`` (``--timeout``, default 0.1 s).
     joints : tuple of Joint, optional
         The joint map (default: :func:`joints_for` the scenario).
     f_s_source : callable, optional
@@ -391,7 +403,7 @@ class ReachAlpha5(NdofSlavePlant):
 
     hardware = True          # the bridge warms its kernels up without commanding the arm
 
-    def __init__(self, cfg, n_samples: int = 0, arm: str | None = None, timeout: float = 0.05,
+    def __init__(self, cfg, n_samples: int = 0, arm: str | None = None, timeout: float = 0.1,
                  joints=None, f_s_source=None, transport=None):
         self.joints = tuple(joints) if joints is not None else joints_for(cfg)
         self.n = len(self.joints)
@@ -580,7 +592,7 @@ class Alpha5Emulator:
     """
 
     def __init__(self, cfg, n_samples: int, inject: str | None = None, every: int = 10):
-        self.joints = joints_for(cfg)
+        self.joints = joints_for(cfg, "emulate alpha5")
         self.n = len(self.joints)
         if inject is not None:
             malformed(inject)                            # checks the name
@@ -662,26 +674,37 @@ class Alpha5Emulator:
         return b"".join(out)
 
 
-def serve_emulator(emu: Alpha5Emulator, listen: tuple[str, int], duration: float) -> int:
-    """Answer the driver's datagrams on ``listen`` until SIGTERM / SIGINT or ``duration`` s of
-    simulated time (the plant's samples)."""
+def bind(listen: tuple[str, int]) -> socket.socket:
+    """The emulator's UDP socket on ``listen``; UwteleopError naming the address if it cannot bind."""
+    import errno
+
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind(listen)
     except OSError as exc:
         sock.close()
-        import errno
-
         why = "address already in use" if exc.errno == errno.EADDRINUSE else (exc.strerror or str(exc))
         raise UwteleopError(f"--listen {listen[0]}:{listen[1]}: {why}") from None
+    return sock
+
+
+def serve_emulator(emu: Alpha5Emulator, sock: socket.socket, stop=None, say=True) -> int:
+    """Answer the driver's datagrams on the bound ``sock`` until SIGTERM / SIGINT, ``stop`` (a
+    threading.Event) is set or the simulated arm's samples run out; closes ``sock``."""
     import os
 
-    print(f"emulate: Reach Alpha 5 ({emu.n} joints: "
-          f"{', '.join(f'{j.name} 0x{j.device_id:02x}' for j in emu.joints)}) on udp://{listen[0]}:"
-          f"{listen[1]}, pid {os.getpid()}", file=sys.stderr, flush=True)
+    def tell(text):
+        if say:
+            print(f"emulate: {text}", file=sys.stderr, flush=True)
+
+    warm = SimNdofSlavePlant(emu.plant.cfg, 2)          # load the compiled plant before the first request
+    warm.write(np.zeros(emu.n))
+    host, port = sock.getsockname()[:2]
+    tell(f"Reach Alpha 5 ({emu.n} joints: {', '.join(f'{j.name} 0x{j.device_id:02x}' for j in emu.joints)}) "
+         f"on udp://{host}:{port}, pid {os.getpid()}")
     try:
-        while True:
-            r, _, _ = select.select([sock], [], [], 0.2)
+        while stop is None or not stop.is_set():
+            r, _, _ = select.select([sock], [], [], 0.05)
             if not r:
                 continue
             try:
@@ -689,8 +712,7 @@ def serve_emulator(emu: Alpha5Emulator, listen: tuple[str, int], duration: float
             except (BlockingIOError, ConnectionRefusedError):
                 continue
             if emu.plant.k >= emu.plant.n_samples:
-                print(f"emulate: reached --duration {duration:g} s ({emu.periods} periods); stopping",
-                      file=sys.stderr, flush=True)
+                tell(f"the simulated arm's --duration is over ({emu.periods} periods); stopping")
                 return 0
             out = emu.handle(data)
             if out:
@@ -698,11 +720,11 @@ def serve_emulator(emu: Alpha5Emulator, listen: tuple[str, int], duration: float
                     sock.sendto(out, addr)
                 except OSError:
                     pass
+        return 0
     finally:
         sock.close()
         rej = {k: v for k, v in emu.rejected.items() if v}
-        print(f"emulate: {emu.periods} periods, {emu.answers} answers"
-              + (f", rejected {rej}" if rej else ""), file=sys.stderr, flush=True)
+        tell(f"{emu.periods} periods, {emu.answers} answers" + (f", rejected {rej}" if rej else ""))
 
 
 def cmd_emulate(args) -> int:
@@ -711,18 +733,22 @@ def cmd_emulate(args) -> int:
     from .bridge import parse_address
 
     listen = parse_address(args.listen, "--listen")
-    if not (math.isfinite(args.duration) and 0.0 < args.duration <= 86400.0):
-        raise ConfigError(f"--duration {args.duration!r}: must be in (0, 86400] s")
+    if not (math.isfinite(args.duration) and 0.0 < args.duration <= 3600.0):
+        raise ConfigError(f"--duration {args.duration!r}: must be in (0, 3600] s")
     if args.every < 1:
         raise ConfigError(f"--every {args.every!r}: must be an integer >= 1")
     cfg = resolve_scenario(args.scenario, args.config, args.set).config
     if kind_of(cfg) != "ndof":
         raise ConfigError(f"--scenario {args.scenario}: a {kind_of(cfg)} scenario; the emulated Reach "
                           "Alpha 5 runs an n-DOF alpha3-* one")
-    joints_for(cfg)
-    n = int(round(args.duration / cfg.sim.T))
-    emu = Alpha5Emulator(cfg, n, inject=args.inject, every=args.every)
-    return serve_emulator(emu, listen, args.duration)
+    joints_for(cfg, "emulate alpha5")
+    sock = bind(listen)
+    try:
+        emu = Alpha5Emulator(cfg, int(round(args.duration / cfg.sim.T)), inject=args.inject, every=args.every)
+    except BaseException:
+        sock.close()
+        raise
+    return serve_emulator(emu, sock)
 
 
 def add_subcommand(sub) -> None:
@@ -738,7 +764,7 @@ def add_subcommand(sub) -> None:
                    "alpha3-free: the arm's joints E, D, C)")
     add_config_args(q)
     q.add_argument("--duration", type=float, default=600.0, metavar="S",
-                   help="simulated time it can run [s] (default 600)")
+                   help="simulated time it can run [s] (default 600, at most 3600)")
     q.add_argument("--inject", choices=sorted(INJECT), default=None,
                    help="add one malformed frame of this kind to every --every-th answer (tests)")
     q.add_argument("--every", type=int, default=10, metavar="K", help="see --inject (default 10)")
