@@ -302,7 +302,10 @@ def joints_for(cfg, who: str = "--plant alpha5") -> tuple[Joint, ...]:
 def currents(joints, tau) -> np.ndarray:
     """I = sign tau / k_tau [A] per joint, clipped to +-i_max.  UwteleopError for a non-finite tau or one
     of another shape (never sent)."""
-    t = np.asarray(tau, dtype=float)
+    try:
+        t = np.asarray(tau, dtype=float)
+    except (TypeError, ValueError):
+        t = np.full(0, np.nan)
     if t.shape != (len(joints),) or not np.all(np.isfinite(t)):
         raise UwteleopError(f"Reach Alpha 5: torque command {tau!r}: must be {len(joints)} finite values "
                             "[N m]; not sent, the arm holds")
