@@ -626,6 +626,98 @@ CASES += [
          match="seed", setup=_write("s.toml", MC)),
 ]
 
+# -- the Reach Alpha 5 (issue 21): serve slave --plant alpha5 --arm, uwteleop emulate alpha5 -----------
+_SLAVE = ["serve", "slave", "--listen", "127.0.0.1:1"]
+_A5 = [*_SLAVE, "--plant", "alpha5", "--scenario", "alpha3-free"]
+CASES += [
+    Case("serve-arm-not-udp", [*_A5, "--arm", "tcp://127.0.0.1:6789"],
+         match=r"--arm 'tcp://127.0.0.1:6789': must be udp://HOST\[:PORT\]"),
+    Case("serve-arm-serial", [*_A5, "--arm", "serial:///dev/ttyUSB0"],
+         match="serial interface is not supported"),
+    Case("serve-arm-no-scheme", [*_A5, "--arm", "127.0.0.1:6789"], match="must be udp://HOST"),
+    Case("serve-arm-port-0", [*_A5, "--arm", "udp://127.0.0.1:0"], match="port '0'.*1..65535"),
+    Case("serve-arm-port-huge", [*_A5, "--arm", "udp://127.0.0.1:99999"], match="port '99999'"),
+    Case("serve-arm-port-junk", [*_A5, "--arm", "udp://127.0.0.1:-1"], match="port '-1'"),
+    Case("serve-arm-empty-host", [*_A5, "--arm", "udp://:6789"], match="must be udp://HOST"),
+    Case("serve-arm-path", [*_A5, "--arm", "udp://h:6789/x"], match="must be udp://HOST"),
+    Case("serve-alpha5-without-arm", _A5, match=r"--plant alpha5 needs --arm udp://HOST\[:PORT\]"),
+    Case("serve-arm-with-plant-sim", [*_SLAVE, "--scenario", "alpha3-free", "--arm", "udp://127.0.0.1"],
+         match=r"--arm 'udp://127.0.0.1': only for --plant alpha5"),
+    Case("serve-arm-on-the-master", ["serve", "master", "--connect", "127.0.0.1:1", "--arm", "udp://h"],
+         match="unrecognized arguments: --arm"),
+    Case("serve-alpha5-preset-refused", [*_SLAVE, "--plant", "alpha5", "--scenario", "alpha5-free", "--arm",
+                                         "udp://127.0.0.1"], match="wrist pitch joint is ours.*alpha3-"),
+    Case("serve-alpha5-other-arm", [*_SLAVE, "--plant", "alpha5", "--scenario", "oberon3-free", "--arm",
+                                    "udp://127.0.0.1"], match="arm.slave = 'oberon3'"),
+    Case("serve-alpha5-1dof", [*_SLAVE, "--plant", "alpha5", "--scenario", "contact", "--arm",
+                               "udp://127.0.0.1"], match="not a device for a 1-DOF scenario"),
+    Case("serve-alpha5-bad-set", [*_A5, "--arm", "udp://127.0.0.1", "--set", "sim.T=-1"], match="sim.T"),
+    Case("emulate-unknown-arm", ["emulate", "bravo7"], match="invalid choice: 'bravo7'"),
+    Case("emulate-no-arm", ["emulate"], match="required: ARM|arguments are required"),
+    Case("emulate-bad-listen", ["emulate", "alpha5", "--listen", "nohost"], match="--listen 'nohost'"),
+    Case("emulate-listen-port-0", ["emulate", "alpha5", "--listen", "127.0.0.1:0"], match="PORT in 1..65535"),
+    Case("emulate-1dof", ["emulate", "alpha5", "--scenario", "contact"], match="a 1dof scenario"),
+    Case("emulate-alpha5-preset", ["emulate", "alpha5", "--scenario", "alpha5-free"],
+         match="emulate alpha5 with arm.slave = 'alpha5'"),
+    Case("emulate-unknown-scenario", ["emulate", "alpha5", "--scenario", "nosuch"], match="nosuch"),
+    Case("emulate-bad-inject", ["emulate", "alpha5", "--inject", "gremlins"], match="invalid choice"),
+    Case("emulate-every-0", ["emulate", "alpha5", "--every", "0"],
+         match="--every 0: must be an integer >= 1"),
+    Case("emulate-every-float", ["emulate", "alpha5", "--every", "1.5"], match="invalid int value"),
+    Case("emulate-duration-nan", ["emulate", "alpha5", "--duration", "nan"], match=r"--duration nan"),
+    Case("emulate-duration-huge", ["emulate", "alpha5", "--duration", "1e9"], match=r"\(0, 3600\] s"),
+    Case("emulate-bad-set", ["emulate", "alpha5", "--set", "asmc.K_d=nan"], match="asmc.K_d"),
+]
+
+
+def _reach_packets():
+    """Hostile datagrams for the Reach Alpha 5's driver and emulator: (id, datagram, the reasons
+    counted).  ``good`` is a valid POSITION of the base joint: 1.0 rad on the arm."""
+    from uwteleop.deploy import reach as R
+
+    good = R.encode_packet(0x05, R.POSITION, R.encode_floats([1.0]))
+    huge_len = R.cobs_encode(b"\x01" * 300) + b"\x00"
+    return [
+        ("empty", b"", {}),
+        ("only-delimiters", b"\x00" * 500, {}),
+        ("random", bytes(np.random.default_rng(7).integers(1, 256, 2000, dtype=np.uint8)),
+         {"no delimiter": 1}),
+        ("ff-run", b"\xff" * 4096 + b"\x00", {"COBS error": 1}),
+        ("oversized-frame", huge_len, {"bad length": 1}),
+        ("cut-good", good[:-1], {"no delimiter": 1}),
+        ("bad-crc-then-good", R.malformed("bad-crc") + good, {"bad CRC": 1}),
+        ("every-kind", b"".join(R.malformed(k) for k in sorted(R.INJECT) if k != "truncated"),
+         {R.INJECT[k]: 1 for k in R.INJECT if k != "truncated"}),
+        ("wrong-float-size", R.encode_packet(0x05, R.POSITION, b"\x00" * 5), {"bad payload size": 1}),
+        ("two-floats-for-one", R.encode_packet(0x04, R.VELOCITY, R.encode_floats([1, 2])),
+         {"bad payload size": 1}),
+        ("other-packets", R.encode_packet(0x05, 0x66, R.encode_floats([20.0]))
+         + R.encode_packet(0x05, R.MODE, b"\x02"), {}),
+    ]
+
+
+@pytest.mark.parametrize("name,datagram,reasons", _reach_packets(), ids=[c[0] for c in _reach_packets()])
+def test_reach_driver_and_emulator_take_hostile_packets(name, datagram, reasons):
+    """A hostile datagram from the arm: counted by reason (or ignored), never used, never a crash -- a
+    valid packet among bad ones is used; the same datagram to the emulator: no period, no answer."""
+    from uwteleop import ndof
+    from uwteleop.deploy import reach as R
+
+    cfg = ndof.resolve("alpha3-free", None, {})
+    emu = R.Alpha5Emulator(cfg, 10)
+    drv = R.ReachAlpha5(cfg, transport=R.DirectTransport(emu))
+    drv.start()
+    q, v, _ = drv.read()
+    drv._take(datagram)
+    q2, v2, _ = drv.read()
+    if name == "bad-crc-then-good":                      # the valid one, in the model's angle
+        q[0] = 1.0 - R.JOINTS["alpha3"][0].offset
+    np.testing.assert_array_equal(q2, q)
+    np.testing.assert_array_equal(v2, v)
+    assert {k: n for k, n in drv.rejected.items() if n} == reasons
+    assert emu.handle(datagram) == b"" and emu.periods == 0
+    assert not [k for k, n in emu.rejected.items() if n and k not in reasons]
+
 
 def _listener(mode: str):
     """A loopback listener on a free port: "silent" accepts and never answers, "junk" sends bytes that
