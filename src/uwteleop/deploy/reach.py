@@ -80,6 +80,7 @@ import struct
 import sys
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -180,24 +181,29 @@ def cobs_decode(data: bytes) -> bytes:
     return bytes(out)
 
 
+_F1 = struct.Struct("<f")
+
+
 def encode_floats(values) -> bytes:
     """float32 little-endian; refuses a non-finite value or one beyond float32 (never on the wire)."""
     vals = [float(v) for v in values]
     for v in vals:
-        if not (math.isfinite(v) and abs(v) < 3.4e38):
+        if not -3.4e38 < v < 3.4e38:                     # False for NaN too
             raise UwteleopError(f"Reach packet: {v!r} is not a finite float32; not sent")
-    return struct.pack(f"<{len(vals)}f", *vals)
+    return _F1.pack(vals[0]) if len(vals) == 1 else struct.pack(f"<{len(vals)}f", *vals)
 
 
 def decode_floats(data: bytes, count: int | None = None) -> list[float]:
     """The float32s of a packet's data; :class:`FrameError` on a size that is not ``4 count`` (or a
     multiple of 4) or a non-finite value."""
-    if len(data) % 4 or not data or (count is not None and len(data) != 4 * count):
+    n = len(data)
+    if n % 4 or not n or (count is not None and n != 4 * count):
         want = f"{4 * count}" if count is not None else "a multiple of 4"
-        raise FrameError("bad payload size", f"{len(data)} data bytes, {want} expected")
-    vals = list(struct.unpack(f"<{len(data) // 4}f", data))
-    if not all(math.isfinite(v) for v in vals):
-        raise FrameError("non-finite float", repr(vals))
+        raise FrameError("bad payload size", f"{n} data bytes, {want} expected")
+    vals = [_F1.unpack(data)[0]] if n == 4 else list(struct.unpack(f"<{n // 4}f", data))
+    for v in vals:
+        if not -math.inf < v < math.inf:                 # False for NaN too
+            raise FrameError("non-finite float", repr(vals))
     return vals
 
 
@@ -212,8 +218,9 @@ def encode_packet(device_id: int, packet_id: int, data: bytes) -> bytes:
     return cobs_encode(raw + bytes([crc8(raw)])) + b"\x00"
 
 
-@dataclass(frozen=True)
-class Packet:
+class Packet(NamedTuple):
+    """A decoded packet: its device id, packet id and data bytes."""
+
     device_id: int
     packet_id: int
     data: bytes
