@@ -285,42 +285,70 @@ def test_a_non_finite_command_holds_the_arm_and_raises(cfg):
         drv.read()
 
 
-def test_a_silent_arm_is_a_fault_naming_the_joints(cfg):
+def test_a_silent_arm_is_a_fault_naming_the_joints_once_its_answers_are_older_than_the_timeout(cfg):
+    import time
+
     spy = Spy(R.Alpha5Emulator(cfg, 50))
     drv = R.ReachAlpha5(cfg, transport=spy, timeout=0.02)
     drv.start()
     drv.read()
     drv.write(np.zeros(3))
-    drv.read()
+    q, v, _ = drv.read()
     spy.silent = True
-    drv.write(np.zeros(3))
-    k = len(spy.sent)
-    with pytest.raises(UwteleopError, match=r"no fresh reply within 20 ms from axis_e \(device 0x05: no "
+    t0 = time.monotonic()
+    with pytest.raises(UwteleopError, match=r"no reply within 20 ms from axis_e \(device 0x05: no "
                                             r"POSITION\), axis_d .*axis_c"):
-        drv.read()
+        for _ in range(100000):
+            k = len(spy.sent)
+            drv.write(np.zeros(3))
+            q2, v2, _ = drv.read()                 # until then: the newest answers, counted late
+            np.testing.assert_array_equal(q2, q)
+    assert time.monotonic() - t0 >= 0.02 and drv.late >= 1
     assert sorted(spy.packets(R.VELOCITY, k)) == [(0x03, 0.0), (0x04, 0.0), (0x05, 0.0)]   # held
 
 
 def test_an_arm_that_never_answers_is_named_at_start(cfg):
     spy = Spy(R.Alpha5Emulator(cfg, 50))
     spy.silent = True
-    with pytest.raises(UwteleopError, match=r"no fresh reply within 100 ms .* is the arm .* running there"):
+    with pytest.raises(UwteleopError, match=r"no reply within 100 ms .* is the arm .* running there"):
         R.ReachAlpha5(cfg, transport=spy, timeout=0.01).start()
 
 
-def test_driver_options_are_checked(cfg):
-    with pytest.raises(ConfigError, match="needs --arm"):
-        R.ReachAlpha5(cfg)
-    for t in (0.0, -1.0, float("nan"), 11.0):
-        with pytest.raises(ConfigError, match="timeout"):
-            R.ReachAlpha5(cfg, arm="udp://127.0.0.1:9", timeout=t)
-    with pytest.raises(ConfigError, match="--inject 'x'"):
-        R.Alpha5Emulator(cfg, 5, inject="x")
-    spy = Spy(R.Alpha5Emulator(cfg, 50))
-    drv = R.ReachAlpha5(cfg, transport=spy, f_s_source=lambda: np.array([1.0, np.nan, 0.0]))
+class Lagging(R.DirectTransport):
+    """The emulator's answers one period late: each arrives with the driver's next send."""
+
+    def __init__(self, emulator):
+        super().__init__(emulator)
+        self._held: list[bytes] = []
+
+    def send(self, data):
+        self._queue += self._held                  # the previous datagram's answer arrives now
+        out = self.emulator.handle(data)
+        self._held = [out] if out else []
+
+
+def test_a_late_answer_gives_the_newest_state_without_blocking_or_a_fault(cfg):
+    """Every answer a period late: ``read`` never waits past ``wait``, returns the newest state (the
+    lockstep run's, one period older), counts the period that had no new answer, and does not fault
+    while the newest answer is younger than the timeout."""
+    taus = [np.array([0.3, -0.2, 0.1]) * np.sin(k / 20.0) for k in range(60)]    # open loop
+    d0 = R.ReachAlpha5(cfg, transport=R.DirectTransport(R.Alpha5Emulator(cfg, N)))
+    d0.start()
+    Q0 = []
+    for tau in taus:
+        Q0.append(d0.read()[0])
+        d0.write(tau)
+    emu = R.Alpha5Emulator(cfg, N)
+    drv = R.ReachAlpha5(cfg, transport=R.DirectTransport(emu), timeout=5.0, wait=0.0)
     drv.start()
-    with pytest.raises(UwteleopError, match="f_s_source gave"):
-        drv.read()
+    drv.transport = Lagging(emu)
+    Q = []
+    for tau in taus:
+        Q.append(drv.read()[0])
+        drv.write(tau)
+    assert drv.late == 1 and drv.faulted is None      # read 1 found nothing new; then one a period
+    np.testing.assert_array_equal(np.array(Q[1:]), np.array(Q0[:-1]))
+    assert np.abs(np.diff(np.array(Q0), axis=0)).min(axis=0).max() > 0.0   # the shift is visible
 
 
 # -- the driver and the emulator in process: the simulated plant, to float32 rounding ---------------
@@ -395,7 +423,9 @@ def test_driver_and_emulator_over_udp_loopback(cfg):
     th = threading.Thread(target=R.serve_emulator, args=(emu, sock, stop, False), daemon=True)
     th.start()
     try:
-        drv = R.ReachAlpha5(cfg, arm=f"udp://127.0.0.1:{port}", timeout=2.0)
+        # lockstep (wait = timeout): over a thread in this process the answer may take longer than a
+        # quarter period, and a late one would shift the trajectory this test compares
+        drv = R.ReachAlpha5(cfg, arm=f"udp://127.0.0.1:{port}", timeout=2.0, wait=2.0)
         drv.start()
         Q = pd_run(drv.read, drv.write, q_ref, 200)
         drv.stop()

@@ -50,9 +50,11 @@ pose), and the sites' tracking will be worse than over the emulator.
 
 Sensing, once per period (the bridge's ``read()`` -> controller -> ``write(tau)``): ``write`` sends, in
 one datagram, the CURRENT demand of each joint and a REQUEST for its POSITION and VELOCITY; ``read``
-takes the answers (arrived during the period) and returns them.  A joint whose fresh answer has not
-arrived within ``timeout`` [s] of its request (``serve``: the watchdog's ``--timeout``) is a fault:
-the driver sends every joint a zero VELOCITY demand (the arm's own velocity loop holds it) and raises
+takes the answers (arrived during the period) and returns them.  If they have not all come, ``read``
+waits at most ``wait`` (a quarter period) and then returns the newest ones, a period older (counted:
+``late``): a slow answer never costs the loop its deadline.  A joint whose newest answer is older than
+``timeout`` [s] (``serve``: the watchdog's ``--timeout``) is a fault: the driver sends every joint a
+zero VELOCITY demand (the arm's own velocity loop holds it) and raises
 :class:`~uwteleop.errors.UwteleopError` naming the joint; ``serve`` then stops the plant and exits
 with that line (code 2).  Frames that fail to decode are dropped and counted by
 reason (:attr:`ReachAlpha5.rejected`); they are never used.
@@ -401,8 +403,13 @@ class ReachAlpha5(NdofSlavePlant):
     arm : str
         ``udp://HOST[:PORT]``, the arm's address (port 6789 by default).
     timeout : float
-        [s] the longest wait for a joint's fresh POSITION and VELOCITY after their request (a fault);
-        ``serve`` passes the watchdog's ``channel.timeout`` (``--timeout``, default 0.1 s).
+        [s] the oldest a joint's newest POSITION or VELOCITY may be before it is a fault; ``serve``
+        passes the watchdog's ``channel.timeout`` (``--timeout``, default 0.1 s).
+    wait : float, optional
+        [s] how long ``read`` waits for the answer to the last request before it returns the newest
+        measurement (one period older; counted in ``stats()["late"]``): default a quarter of the
+        control period ``sim.T``, so that a slow answer costs the loop no deadline; ``wait = timeout``
+        makes the loop lockstep with the arm.
     joints : tuple of Joint, optional
         The joint map (default: :func:`joints_for` the scenario).
     f_s_source : callable, optional
@@ -414,12 +421,17 @@ class ReachAlpha5(NdofSlavePlant):
     hardware = True          # the bridge warms its kernels up without commanding the arm
 
     def __init__(self, cfg, n_samples: int = 0, arm: str | None = None, timeout: float = 0.1,
-                 joints=None, f_s_source=None, transport=None):
+                 joints=None, f_s_source=None, transport=None, wait: float | None = None):
         self.joints = tuple(joints) if joints is not None else joints_for(cfg)
         self.n = len(self.joints)
         if not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and 0.0 < timeout <= 10.0):
             raise ConfigError(f"Reach Alpha 5: timeout {timeout!r}: must be in (0, 10] s")
         self.timeout = float(timeout)
+        if wait is None:
+            wait = 0.25 * cfg.sim.T
+        if not (isinstance(wait, (int, float)) and math.isfinite(wait) and 0.0 <= wait <= self.timeout):
+            raise ConfigError(f"Reach Alpha 5: wait {wait!r}: must be in [0, timeout = {self.timeout:g}] s")
+        self.wait = float(wait)
         if transport is None:
             if arm is None:
                 raise ConfigError("--plant alpha5 needs --arm udp://HOST[:PORT] (the arm's address; its "
@@ -432,7 +444,9 @@ class ReachAlpha5(NdofSlavePlant):
         self.q = np.full(self.n, np.nan)
         self.v = np.full(self.n, np.nan)
         self._fresh = np.zeros((2, self.n), dtype=bool)     # POSITION, VELOCITY since the last request
+        self._seen = np.full((2, self.n), -math.inf)        # when each last came (time.monotonic)
         self._asked = -math.inf                             # when the last request went out
+        self.late = 0                                       # reads that used the previous answer
         self.rejected = dict.fromkeys(REASONS, 0)
         self.ignored = 0                                    # valid packets this driver does not use
         self.sent = 0
@@ -447,12 +461,16 @@ class ReachAlpha5(NdofSlavePlant):
         self.transport.send(b"".join(encode_packet(j.device_id, REQUEST, bytes([CURRENT_LIMITS]))
                                      for j in self.joints))
         self._ask()
-        self._collect(10.0 * self.timeout, start=True)
+        if not self._collect(10.0 * self.timeout):
+            self._stale(10.0 * self.timeout, start=True)
 
     def read(self):
         if self.faulted:
             raise UwteleopError(self.faulted)
-        self._collect(self.timeout - (time.monotonic() - self._asked))
+        if not self._collect(self.wait):
+            if time.monotonic() - self._seen.min() > self.timeout:
+                self._stale(self.timeout)
+            self.late += 1
         f = np.zeros(self.n) if self.f_s_source is None else self._f_s()
         return self.q.copy(), self.v.copy(), f
 
@@ -486,7 +504,7 @@ class ReachAlpha5(NdofSlavePlant):
 
     def stats(self) -> dict:
         """For the site's metrics.json: datagrams sent, frames rejected by reason, valid ones ignored."""
-        return dict(device="reach-alpha5", sent=self.sent, ignored=self.ignored,
+        return dict(device="reach-alpha5", sent=self.sent, late=self.late, ignored=self.ignored,
                     rejected_by_reason={k: v for k, v in self.rejected.items() if v},
                     current_limits_A=self._i_max.tolist(), fault=self.faulted)
 
@@ -510,27 +528,32 @@ class ReachAlpha5(NdofSlavePlant):
             pass
         raise UwteleopError(cause)
 
-    def _collect(self, wait: float, start: bool = False) -> None:
+    def _collect(self, wait: float) -> bool:
         """Take the datagrams that arrived; wait (at most ``wait`` s) until every joint's POSITION and
-        VELOCITY are fresh.  A fault (hold, raise) if they are not."""
+        VELOCITY are fresh (answers since the last request).  Whether they are."""
         deadline = time.monotonic() + max(wait, 0.0)
         while True:
             data = self.transport.recv(0.0)
             if data is None:
                 if self._fresh.all():
-                    return
+                    return True
                 left = deadline - time.monotonic()
                 data = self.transport.recv(left) if left > 0.0 else None
                 if data is None:
-                    break
+                    return False
             self._take(data)
+
+    def _stale(self, waited: float, start: bool = False):
+        """The fault of joints without a reply for ``waited`` s: hold, raise naming them."""
+        now = time.monotonic()
+        old = now - self._seen > (waited if not start else -1.0)
+        if start:
+            old &= ~self._fresh
         missing = [f"{self.joints[i].name} (device 0x{self.joints[i].device_id:02x}: "
-                   f"{'no POSITION' if not self._fresh[0, i] else 'no VELOCITY'})"
-                   for i in range(self.n) if not self._fresh[:, i].all()]
-        waited = (10.0 if start else 1.0) * self.timeout
-        where = self.transport.where
+                   f"{'no POSITION' if old[0, i] else 'no VELOCITY'})"
+                   for i in range(self.n) if old[:, i].any()]
         hint = "; is the arm (or `uwteleop emulate alpha5`) running there?" if start else ""
-        self._fault(f"Reach Alpha 5 at {where}: no fresh reply within {waited * 1e3:.3g} ms from "
+        self._fault(f"Reach Alpha 5 at {self.transport.where}: no reply within {waited * 1e3:.3g} ms from "
                     f"{', '.join(missing)}{hint}")
 
     def _take(self, datagram: bytes) -> None:
@@ -544,12 +567,13 @@ class ReachAlpha5(NdofSlavePlant):
                 if p.packet_id in (POSITION, VELOCITY):
                     (x,) = decode_floats(p.data, 1)
                     j = self.joints[i]
-                    if p.packet_id == POSITION:
+                    k = 0 if p.packet_id == POSITION else 1
+                    if k == 0:
                         self.q[i] = j.sign * (x - j.offset)
-                        self._fresh[0, i] = True
                     else:
                         self.v[i] = j.sign * x
-                        self._fresh[1, i] = True
+                    self._fresh[k, i] = True
+                    self._seen[k, i] = time.monotonic()
                 elif p.packet_id == CURRENT_LIMITS:
                     hi, lo = decode_floats(p.data, 2)
                     arm = min(abs(hi), abs(lo)) * 1e-3
