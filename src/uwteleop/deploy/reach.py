@@ -68,9 +68,16 @@ simulated arm of a scenario (:class:`~uwteleop.deploy.devices.SimNdofSlavePlant`
 protocol, in lockstep: one control period of the simulated arm per complete set of current demands
 (one for each joint), then it answers the requests of that datagram with the new state -- so that the
 driver's ``read`` at t_k sees the state at t_k with the last period's command held, exactly as the
-simulated plant, whatever the link's timing.  A zero VELOCITY demand freezes a joint (the arm's hold,
-idealised).  ``--inject KIND --every K`` adds one malformed frame (bad CRC, truncated, wrong device
-id, bad COBS, non-finite float, unknown packet id) to every K-th answer, for tests.
+simulated plant, whenever the answer comes within the driver's ``wait`` (always in process; over UDP
+on a loaded machine not always: then the newest state, one period older).  A zero VELOCITY demand
+freezes a joint (the arm's hold, idealised).
+
+Modes: the driver sends no MODE packet; it relies on a demand switching the joint to that demand's
+mode (a CURRENT demand to current control, a VELOCITY demand to velocity control), as we read the
+protocol document and the SDK's examples, which send demands alone -- to be checked on the arm.
+
+``uwteleop emulate alpha5 --inject KIND --every K`` adds one malformed frame (bad CRC, truncated,
+wrong device id, bad COBS, non-finite float, unknown packet id) to every K-th answer, for tests.
 """
 
 from __future__ import annotations
