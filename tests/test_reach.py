@@ -532,3 +532,57 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
     print(f"emulator path: slave rms_pos_error {ss['rms_pos_error']:.3g} m, simulator "
           f"{sim['rms_pos_error']:.3g} m, missed {ss['missed_deadlines']} / {ms['missed_deadlines']}")
     assert_on_time_or_skip_if_loaded(load, ms, ss, wall_clock_checks(ms, ss, sim, s))
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+@pytest.mark.timeout(600)
+def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_path):
+    """The arm's cable pulled (the emulator killed) mid-run: the slave stops within --timeout (+ the
+    machine's slack) with one line naming the joints, code 2; the master runs on into "link lost"."""
+    import time
+
+    src = str(Path(R.__file__).resolve().parents[2])
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    arm, port = free_port(), free_port()
+    procs = []
+
+    def start(name, *args):
+        err = open(tmp_path / f"{name}.err", "w")          # noqa: SIM115 (closed below)
+        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *args], env=env,
+                             stdout=subprocess.DEVNULL, stderr=err)
+        procs.append((p, err))
+        return p
+
+    def stderr(name):
+        return (tmp_path / f"{name}.err").read_text()
+
+    common = ["--scenario", SCENARIO, "--duration", "6", "--wait", "120", "--timeout", "0.5", "--spin", "0"]
+    try:
+        emu = start("emu", "emulate", "alpha5", "--listen", f"127.0.0.1:{arm}", "--scenario", SCENARIO)
+        slave = start("slave", "serve", "slave", "--listen", f"127.0.0.1:{port}", "--plant", "alpha5",
+                      "--arm", f"udp://127.0.0.1:{arm}", *common)
+        master = start("master", "serve", "master", "--connect", f"127.0.0.1:{port}", *common)
+        deadline = time.monotonic() + 300
+        while "running 6 s" not in stderr("slave"):
+            assert time.monotonic() < deadline and slave.poll() is None, stderr("slave")
+            time.sleep(0.05)
+        time.sleep(1.0)
+        emu.kill()                                    # the arm goes silent
+        t_kill = time.monotonic()
+        assert slave.wait(timeout=60) == 2
+        took = time.monotonic() - t_kill
+        assert master.wait(timeout=120) == 0, stderr("master")
+    finally:
+        for p, err in procs:
+            if p.poll() is None:
+                p.terminate()
+            p.wait(timeout=20)
+            err.close()
+    err = [ln for ln in stderr("slave").splitlines() if ln.startswith("error:")]
+    assert err == [f"error: Reach Alpha 5 at udp://127.0.0.1:{arm}: no reply within 500 ms from axis_e "
+                   "(device 0x05: no POSITION), axis_d (device 0x04: no POSITION), axis_c (device 0x03: no "
+                   "POSITION)"], stderr("slave")
+    assert "Traceback" not in stderr("slave")
+    assert 0.5 <= took < 0.5 + 5.0, took              # the timeout, and the process's exit
+    assert "link lost" in stderr("master")

@@ -560,7 +560,7 @@ class ReachAlpha5(NdofSlavePlant):
                    f"{'no POSITION' if old[0, i] else 'no VELOCITY'})"
                    for i in range(self.n) if old[:, i].any()]
         hint = "; is the arm (or `uwteleop emulate alpha5`) running there?" if start else ""
-        self._fault(f"Reach Alpha 5 at {self.transport.where}: no reply within {waited * 1e3:.3g} ms from "
+        self._fault(f"Reach Alpha 5 at {self.transport.where}: no reply within {waited * 1e3:.4g} ms from "
                     f"{', '.join(missing)}{hint}")
 
     def _take(self, datagram: bytes) -> None:
