@@ -307,6 +307,23 @@ def test_a_silent_arm_is_a_fault_naming_the_joints_once_its_answers_are_older_th
     assert sorted(spy.packets(R.VELOCITY, k)) == [(0x03, 0.0), (0x04, 0.0), (0x05, 0.0)]   # held
 
 
+def test_one_silent_joint_is_named_alone(cfg):
+    """The shoulder's answers lost, the other joints' coming: the fault names the shoulder only."""
+    def drop_shoulder(datagram):
+        keep = [fr for fr in R.split_frames(datagram)[0] if R.decode_packet(fr).device_id != 0x04]
+        return b"".join(fr + b"\x00" for fr in keep)
+
+    emu = R.Alpha5Emulator(cfg, 100000)
+    drv = R.ReachAlpha5(cfg, transport=R.DirectTransport(emu), timeout=0.02)
+    drv.start()
+    drv.transport = R.DirectTransport(emu, tamper=drop_shoulder)
+    with pytest.raises(UwteleopError) as e:
+        for _ in range(100000):
+            drv.read()
+            drv.write(np.zeros(3))
+    assert str(e.value).endswith("no reply within 20 ms from axis_d (device 0x04: no POSITION)")
+
+
 def test_an_arm_that_never_answers_is_named_at_start(cfg):
     spy = Spy(R.Alpha5Emulator(cfg, 50))
     spy.silent = True

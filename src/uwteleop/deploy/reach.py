@@ -551,11 +551,11 @@ class ReachAlpha5(NdofSlavePlant):
             self._take(data)
 
     def _stale(self, waited: float, start: bool = False):
-        """The fault of joints without a reply for ``waited`` s: hold, raise naming them."""
+        """The fault of joints without a reply for ``waited`` s: hold, raise naming them (at start: those
+        that never answered; later: those silent for more than half of it, so that a silent arm's joints
+        are all named, their newest answers microseconds apart, and the live ones are not)."""
         now = time.monotonic()
-        old = now - self._seen > (waited if not start else -1.0)
-        if start:
-            old &= ~self._fresh
+        old = ~self._fresh if start else now - self._seen > 0.5 * waited
         missing = [f"{self.joints[i].name} (device 0x{self.joints[i].device_id:02x}: "
                    f"{'no POSITION' if old[0, i] else 'no VELOCITY'})"
                    for i in range(self.n) if old[:, i].any()]
