@@ -642,8 +642,12 @@ class Alpha5Emulator:
         self.inject, self.every = inject, every
         self.plant = SimNdofSlavePlant(cfg, n_samples)
         self._index = {j.device_id: i for i, j in enumerate(self.joints)}
-        self._demand = np.full(self.n, np.nan)           # current demands [A] since the last period
-        self._hold = np.zeros(self.n, dtype=bool)
+        # plain lists, not arrays: a handful of scalars per datagram, where numpy's per-call cost dominates
+        self._demand: list = [None] * self.n             # current demands [A] since the last period
+        self._applied = [0.0] * self.n                   # the demands of the last period [A]
+        self._hold = [False] * self.n
+        self._i_lim = [j.i_max for j in self.joints]
+        self._accept = {**self._index, 0xFF: None}       # the device ids it answers to
         self.periods = self.answers = 0
         self.rejected = dict.fromkeys(REASONS, 0)
 
@@ -653,58 +657,55 @@ class Alpha5Emulator:
         if tail:
             self.rejected["no delimiter"] += 1
         wanted = []
+        demand, hold, lim = self._demand, self._hold, self._i_lim
         for fr in frames:
             try:
-                p = decode_packet(fr, {**self._index, 0xFF: None})
-            except FrameError as exc:
-                self.rejected[exc.reason] += 1
-                continue
-            ids = range(self.n) if p.device_id == 0xFF else (self._index[p.device_id],)
-            try:
+                p = decode_packet(fr, self._accept)
+                ids = range(self.n) if p.device_id == 0xFF else (self._index[p.device_id],)
                 if p.packet_id == CURRENT:
                     (ma,) = decode_floats(p.data, 1)
                     for i in ids:
-                        self._demand[i] = max(-self.joints[i].i_max, min(self.joints[i].i_max, ma * 1e-3))
-                        self._hold[i] = False
+                        demand[i] = min(lim[i], max(-lim[i], ma * 1e-3))
+                        hold[i] = False
                 elif p.packet_id == VELOCITY:
                     (w,) = decode_floats(p.data, 1)
                     for i in ids:
-                        self._hold[i] = w == 0.0
+                        hold[i] = w == 0.0
                 elif p.packet_id == REQUEST:
                     wanted += [(i, pid) for i in ids for pid in p.data]
             except FrameError as exc:
                 self.rejected[exc.reason] += 1
-        if np.all(np.isfinite(self._demand) | self._hold):
+        if all(d is not None or h for d, h in zip(demand, hold, strict=True)):
             self._period()
         return self._answer(wanted)
 
     def _period(self) -> None:
         """One control period of the simulated arm with tau = sign K I (held joints frozen)."""
         pl = self.plant
-        tau = np.array([j.sign * j.k_tau * (0.0 if np.isnan(d) else d)
-                        for j, d in zip(self.joints, self._demand, strict=True)])
+        self._applied = [0.0 if d is None else d for d in self._demand]
+        tau = np.array([j.sign * j.k_tau * d for j, d in zip(self.joints, self._applied, strict=True)])
+        held = [i for i, h in enumerate(self._hold) if h]
         q0 = pl.q.copy()
         pl.write(tau)
-        if self._hold.any():
-            pl.q[self._hold], pl.v[self._hold] = q0[self._hold], 0.0
-        self._demand[:] = np.nan
+        if held:
+            pl.q[held], pl.v[held] = q0[held], 0.0
+        self._demand = [None] * self.n
         self.periods += 1
 
     def _answer(self, wanted) -> bytes:
         out = []
-        pl = self.plant
+        q, v = self.plant.q.tolist(), self.plant.v.tolist()
         for i, pid in wanted:
             j = self.joints[i]
             if pid == POSITION:
-                out.append(encode_packet(j.device_id, POSITION, encode_floats([j.sign * pl.q[i] + j.offset])))
+                out.append(encode_packet(j.device_id, POSITION, _F1.pack(j.sign * q[i] + j.offset)))
             elif pid == VELOCITY:
-                out.append(encode_packet(j.device_id, VELOCITY, encode_floats([j.sign * pl.v[i]])))
+                out.append(encode_packet(j.device_id, VELOCITY, _F1.pack(j.sign * v[i])))
             elif pid == CURRENT_LIMITS:
                 out.append(encode_packet(j.device_id, CURRENT_LIMITS,
                                          encode_floats([1000.0 * j.i_max, -1000.0 * j.i_max])))
-            elif pid == CURRENT:
-                d = self._demand[i]
-                out.append(encode_packet(j.device_id, CURRENT, encode_floats([0.0 if np.isnan(d) else d])))
+            elif pid == CURRENT:                         # the demand of the last period [mA]
+                out.append(encode_packet(j.device_id, CURRENT, _F1.pack(1000.0 * self._applied[i])))
         if not out:
             return b""
         self.answers += 1
