@@ -423,10 +423,18 @@ def test_emulator_rejects_the_drivers_bad_frames_and_holds_on_zero_velocity(cfg)
     bad = R.malformed("bad-crc") + R.malformed("bad-cobs") + R.malformed("truncated")
     assert emu.handle(bad) == b"" and emu.periods == 0
     assert {k: v for k, v in emu.rejected.items() if v} == {"bad CRC": 1, "COBS error": 1, "no delimiter": 1}
+    # a period per complete set of demands; a CURRENT request answers the last period's demand in mA
+    cmd = b"".join(R.encode_packet(d, R.CURRENT, R.encode_floats([ma])) for d, ma in ((5, 250.0), (4, -9e9)))
+    assert emu.handle(cmd) == b"" and emu.periods == 0                       # axis_c's demand missing
+    out = emu.handle(R.encode_packet(3, R.CURRENT, R.encode_floats([1.0]))
+                     + R.encode_packet(0xFF, R.REQUEST, bytes([R.CURRENT])))
+    assert emu.periods == 1
+    got = {p.device_id: R.decode_floats(p.data)[0] for p in map(R.decode_packet, R.split_frames(out)[0])}
+    assert got == {5: 250.0, 4: -2000.0, 3: 1.0}                             # clipped at I_MAX = 2 A
     hold = b"".join(R.encode_packet(d, R.VELOCITY, R.encode_floats([0.0])) for d in (3, 4, 5))
     q0 = emu.plant.q.copy()
     emu.handle(hold)
-    assert emu.periods == 1
+    assert emu.periods == 2
     np.testing.assert_array_equal(emu.plant.q, q0)
     np.testing.assert_array_equal(emu.plant.v, 0.0)
 
