@@ -586,7 +586,7 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
     try:
         emu = start("emu", "emulate", "alpha5", "--listen", f"127.0.0.1:{arm}", "--scenario", SCENARIO)
         slave = start("slave", "serve", "slave", "--listen", f"127.0.0.1:{port}", "--plant", "alpha5",
-                      "--arm", f"udp://127.0.0.1:{arm}", *common)
+                      "--arm", f"udp://127.0.0.1:{arm}", "--out", str(tmp_path / "s"), *common)
         master = start("master", "serve", "master", "--connect", f"127.0.0.1:{port}", *common)
         deadline = time.monotonic() + 300
         while "running 6 s" not in stderr("slave"):
@@ -595,8 +595,11 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
         time.sleep(1.0)
         emu.kill()                                    # the arm goes silent
         t_kill = time.monotonic()
-        assert slave.wait(timeout=60) == 2
-        took = time.monotonic() - t_kill
+        while "device fault at t" not in stderr("slave"):
+            assert time.monotonic() - t_kill < 60, stderr("slave")
+            time.sleep(0.01)
+        took = time.monotonic() - t_kill              # its loop ended (the outputs are written next)
+        assert slave.wait(timeout=120) == 2
         assert master.wait(timeout=120) == 0, stderr("master")
     finally:
         for p, err in procs:
@@ -609,5 +612,9 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
                    "(device 0x05: no POSITION), axis_d (device 0x04: no POSITION), axis_c (device 0x03: no "
                    "POSITION)"], stderr("slave")
     assert "Traceback" not in stderr("slave")
-    assert 0.5 <= took < 0.5 + 5.0, took              # the timeout, and the process's exit
+    assert 0.5 <= took < 0.5 + 2.0, took              # the timeout, and a loaded machine's slack
     assert "link lost" in stderr("master")
+    # the periods it ran are written, the device's fault among the faults, the slave's last
+    m = json.loads((tmp_path / "s" / "metrics.json").read_text())
+    assert 100 < m["samples"] < 6000 and m["device"]["fault"] == err[0][len("error: "):]
+    assert m["faults"][-1]["fault"] == "device: " + err[0][len("error: "):]

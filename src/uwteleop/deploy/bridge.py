@@ -34,6 +34,10 @@ the sample's compute time; n DOF: one column per joint or task axis, ``q_s_0 .. 
 n-DOF simulator's metrics --, the simulator's errors for the same scenario and duration, loop period
 p50/p99/max, missed deadlines, messages sent/received/dropped/rejected/lost, the fault events).
 
+A device's own fault (a real arm's link: :mod:`uwteleop.deploy.reach`) ends the loop: the device is
+stopped (left safe), the outputs of the periods run are written (the fault in ``faults``), and the
+command exits with the device's line, code 2.
+
 Exit codes: 0 the run completed (faults included: they are in the outputs), 2 a usage or start-up
 error (port in use, unreachable or silent peer, a peer that sends junk or another wire version, a peer
 that runs another scenario family or number of joints, limits <= 0), each one line.
@@ -131,6 +135,7 @@ class _Family:
         self.kind_in = W.KIND_M2S if self.is_slave else W.KIND_S2M
         self.device_options: dict = {}      # a real device's (--arm for --plant alpha5)
         self.device = None
+        self.device_error: UwteleopError | None = None    # the device's own fault that ended the loop
 
     def _device_class(self, registry: dict):
         try:
@@ -578,7 +583,13 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
             else:
                 receive(got)
         t = start - t0
-        out = step(t)
+        try:
+            out = step(t)
+        except UwteleopError as exc:            # the device's own fault (a real arm's link): the loop ends
+            fam.device_error = exc
+            events.append(dict(t=t, fault=f"device: {exc}"))
+            _say(site, f"device fault at t = {t:.4f} s: {exc}")
+            break
         if peer is not None:
             try:
                 sock.sendto(out, peer) if is_slave else sock.send(out)
@@ -624,6 +635,9 @@ def _simulated(fam: _Family, duration: float) -> dict:
     """The simulator's errors for the same scenario and duration (the yardstick of the bridge)."""
     from ..errors import SimulationDiverged
 
+    if not duration > 0.0:                     # no period ran (a device's fault at the first)
+        return dict.fromkeys(("rms_pos_error", "max_pos_error", "rms_force_error", "max_force_error"),
+                             math.nan)
     try:
         traj = fam.simulate(fam.cfg.with_overrides({"sim.t_final": duration}))
     except SimulationDiverged as exc:
@@ -738,20 +752,21 @@ def run_slave(args) -> int:
         plant.start()
         step, log_row = fam.bind(ctl, plant)
         log = np.zeros((n, len(fam.columns)))
-        try:
-            n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                           args.spin * 1e-6, sig, log)
-        except UwteleopError:                  # a device's fault (a real arm's link): leave it safe
+        n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
+                                       args.spin * 1e-6, sig, log)
+        if fam.device_error is not None:       # its fault (a real arm's link): leave it safe
             with contextlib.suppress(UwteleopError):
                 plant.stop()
-            raise
-        plant.stop()
+        else:
+            plant.stop()
     finally:
         sock.close()
         sig.restore()
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
         _say("slave", f"wrote {out}/")
+    if fam.device_error is not None:           # the outputs of the periods it ran, then its one line
+        raise fam.device_error
     return 0
 
 
@@ -775,13 +790,19 @@ def run_master(args) -> int:
         log = np.zeros((n, len(fam.columns)))
         n_done, missed, events = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
                                        args.spin * 1e-6, sig, log, first_msg=first)
-        device.stop()
+        if fam.device_error is not None:
+            with contextlib.suppress(UwteleopError):
+                device.stop()
+        else:
+            device.stop()
     finally:
         sock.close()
         sig.restore()
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T)
         _say("master", f"wrote {out}/")
+    if fam.device_error is not None:
+        raise fam.device_error
     return 0
 
 

@@ -55,9 +55,9 @@ waits at most ``wait`` (a quarter period) and then returns the newest ones, a pe
 ``late``): a slow answer never costs the loop its deadline.  A joint whose newest answer is older than
 ``timeout`` [s] (``serve``: the watchdog's ``--timeout``) is a fault: the driver sends every joint a
 zero VELOCITY demand (the arm's own velocity loop holds it) and raises
-:class:`~uwteleop.errors.UwteleopError` naming the joint; ``serve`` then stops the plant and exits
-with that line (code 2).  Frames that fail to decode are dropped and counted by
-reason (:attr:`ReachAlpha5.rejected`); they are never used.
+:class:`~uwteleop.errors.UwteleopError` naming the joint; ``serve`` then ends its loop, writes the
+outputs of the periods it ran and exits with that line (code 2).  Frames that fail to decode are
+dropped and counted by reason (:attr:`ReachAlpha5.rejected`); they are never used.
 
 The contact force f_s: the Alpha 5 has no force/torque sensor.  ``f_s_source`` (a callable returning
 the task-space force, shape (n,) [N]) may supply one; by default f_s = 0, so the master reflects no
