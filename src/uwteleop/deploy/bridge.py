@@ -37,6 +37,10 @@ The trajectory is streamed while the loop runs (:class:`_Stream`: every 0.5 s fr
 crash or ``kill -9`` leaves every row up to the last half second; a clean end replaces it with the
 complete log.
 
+A device's own fault (a real arm's link: :mod:`uwteleop.deploy.reach`) ends the loop: the device is
+stopped (left safe), the outputs of the periods run are written (the fault in ``faults``), and the
+command exits with the device's line, code 2.
+
 Exit codes: 0 the run completed (faults included: they are in the outputs), 2 a usage or start-up
 error (port in use, unreachable or silent peer, a peer that sends junk or another wire version, a peer
 that runs another scenario family or number of joints, limits <= 0), each one line.
@@ -44,6 +48,7 @@ that runs another scenario family or number of joints, limits <= 0), each one li
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
@@ -143,6 +148,9 @@ class _Family:
         self.device_name = device_name
         self.kind_out = W.KIND_S2M if self.is_slave else W.KIND_M2S
         self.kind_in = W.KIND_M2S if self.is_slave else W.KIND_S2M
+        self.device_options: dict = {}      # a real device's (--arm for --plant alpha5)
+        self.device = None
+        self.device_error: UwteleopError | None = None    # the device's own fault that ended the loop
 
     def _device_class(self, registry: dict):
         try:
@@ -320,7 +328,7 @@ class _Ndof(_Family):
     def build(self):
         ctl, self._first = self._first or self.ctl_cls(self.cfg, self.limits, key=self.key), None
         self.link = ctl._link
-        dev = self.device_cls(self.cfg, self.n_samples)
+        dev = self.device = self.device_cls(self.cfg, self.n_samples, **self.device_options)
         if getattr(dev, "n", self.n) != self.n:
             raise UwteleopError(f"--{'plant' if self.is_slave else 'device'} {self.device_name}: a device "
                                 f"of n = {dev.n} joints for {self.text}")
@@ -331,16 +339,21 @@ class _Ndof(_Family):
         from ..ndof.rbd import pack_chain, tool_kinematics
 
         ctl = self.ctl_cls(self.cfg, self.limits).activate()
-        dev = self.device_cls(self.cfg, 2)
+        # a real arm (``hardware``) is not commanded before the loop: the controller alone, at q0
+        dev = None if getattr(self.device_cls, "hardware", False) else self.device_cls(self.cfg, 2)
         if self.is_slave:
-            q, v, f = dev.read()
+            if dev is None:
+                q, v, f = ctl.S.q_s0.copy(), np.zeros(self.n), np.zeros(self.n)
+            else:
+                q, v, f = dev.read()
             cmd, _ = ctl.update(0.0, q, v, f, None)
             arm = ctl.S.slave_nom
         else:
             q, v, f, a = dev.read()
             cmd, _ = ctl.update(0.0, q, v, f, None, a)
             arm = ctl.S.master_nom
-        dev.write(cmd)
+        if dev is not None:
+            dev.write(cmd)
         ctl.receive(b"")
         tool_kinematics(pack_chain(arm), q, v)
 
@@ -685,7 +698,13 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
         else:
             capped += 1                           # a flood: the rest waits in the socket's buffer
         t = start - t0
-        out = step(t)
+        try:
+            out = step(t)
+        except UwteleopError as exc:            # the device's own fault (a real arm's link): the loop ends
+            fam.device_error = exc
+            events.append(dict(t=t, fault=f"device: {exc}"))
+            _say(site, f"device fault at t = {t:.4f} s: {exc}")
+            break
         if peer is not None:
             try:
                 sock.sendto(out, peer) if is_slave else sock.send(out)
@@ -811,6 +830,9 @@ def _simulated(fam: _Family, duration: float) -> dict:
     """The simulator's errors for the same scenario and duration (the yardstick of the bridge)."""
     from ..errors import SimulationDiverged
 
+    if not duration > 0.0:                     # no period ran (a device's fault at the first)
+        return dict.fromkeys(("rms_pos_error", "max_pos_error", "rms_force_error", "max_force_error"),
+                             math.nan)
     try:
         traj = fam.simulate(fam.cfg.with_overrides({"sim.t_final": duration}))
     except SimulationDiverged as exc:
@@ -854,6 +876,8 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    authenticated=ctl.key is not None,
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
+    if hasattr(fam.device, "stats"):          # a real device's own counts (reach.ReachAlpha5)
+        metrics["device"] = fam.device.stats()
     metrics["simulated"] = _simulated(fam, duration)
     from ..provenance import versions
 
@@ -861,11 +885,34 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=2) + "\n")
 
 
+def _arm_option(args, site) -> dict:
+    """The options of a real device: ``--arm`` only with ``--plant alpha5``, and required by it."""
+    arm = getattr(args, "arm", None)
+    plant = getattr(args, "plant", None) if site == "slave" else None
+    if plant == "alpha5":
+        if arm is None:
+            raise ConfigError("--plant alpha5 needs --arm udp://HOST[:PORT] (the arm's address; its default "
+                              "port is 6789; `uwteleop emulate alpha5` serves one on loopback)")
+        from .reach import parse_arm_url
+
+        parse_arm_url(arm)
+        return {"arm": arm}
+    if arm is not None:
+        raise ConfigError(f"--arm {arm!r}: only for --plant alpha5 (a real arm's address); --plant "
+                          f"{plant} needs none")
+    return {}
+
+
 def _setup(args, site):
     from ..config.resolve import resolve_scenario
     from ..io.files import prepare_out_dir
 
+    options = _arm_option(args, site)
     cfg = resolve_scenario(args.scenario, args.config, args.set).config
+    if options and hasattr(cfg, "arm"):       # the arm's joints for this n-DOF scenario, before any socket
+        from .reach import joints_for
+
+        joints_for(cfg)
     limits = Z.SiteLimits.from_config(cfg, f_max=args.f_max, tau_max=args.tau_max, timeout=args.timeout,
                                       safe_mode=args.safe_mode)
     for opt, value in (("--duration", args.duration), ("--wait", args.wait)):
@@ -879,6 +926,9 @@ def _setup(args, site):
     device = args.plant if site == "slave" else args.device
     key = load_key(args.key) if args.key is not None else None
     fam = _family(site, cfg, limits, device, n, args.scenario, key)
+    if options:
+        # a reply from the arm staler than the watchdog's channel.timeout is a fault, as a silent peer
+        fam.device_options = {**options, "timeout": limits.timeout}
     if key is None:
         _say(site, "insecure mode: messages are not authenticated, anyone on the network can drive this "
                    "site (--key FILE: docs/deployment.md, Authentication)")
@@ -906,8 +956,12 @@ def run_slave(args) -> int:
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "slave") if out is not None else None
         n_done, missed, events, capped = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                       args.spin * 1e-6, sig, log, stream=stream)
-        plant.stop()
+                                               args.spin * 1e-6, sig, log, stream=stream)
+        if fam.device_error is not None:       # its fault (a real arm's link): leave it safe
+            with contextlib.suppress(UwteleopError):
+                plant.stop()
+        else:
+            plant.stop()
     finally:
         sock.close()
         sig.restore()
@@ -916,6 +970,8 @@ def run_slave(args) -> int:
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T, capped)
         _say("slave", f"wrote {out}/")
+    if fam.device_error is not None:           # the outputs of the periods it ran, then its one line
+        raise fam.device_error
     return 0
 
 
@@ -940,8 +996,12 @@ def run_master(args) -> int:
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "master") if out is not None else None
         n_done, missed, events, capped = _loop(fam, ctl, step, log_row, sock, peer, n, cfg.sim.T,
-                                       args.spin * 1e-6, sig, log, first_msg=first, stream=stream)
-        device.stop()
+                                               args.spin * 1e-6, sig, log, first_msg=first, stream=stream)
+        if fam.device_error is not None:
+            with contextlib.suppress(UwteleopError):
+                device.stop()
+        else:
+            device.stop()
     finally:
         sock.close()
         sig.restore()
@@ -950,6 +1010,8 @@ def run_master(args) -> int:
     if out is not None:
         _write(out, fam, log, n_done, missed, events, ctl, cfg.sim.T, n_done * cfg.sim.T, capped)
         _say("master", f"wrote {out}/")
+    if fam.device_error is not None:
+        raise fam.device_error
     return 0
 
 
@@ -973,7 +1035,10 @@ def add_subcommand(sub) -> None:
         else:
             q.add_argument("--listen", required=True, metavar="HOST:PORT", help="address to listen on")
             q.add_argument("--plant", choices=sorted(set(PLANTS) | set(NDOF_PLANTS)), default="sim",
-                           help="slave plant (sim: slave + environment of the scenario, simulated)")
+                           help="slave plant (sim: slave + environment of the scenario, simulated; alpha5: "
+                                "the Reach Alpha 5 at --arm, an alpha3-* scenario)")
+            q.add_argument("--arm", default=None, metavar="udp://HOST[:PORT]",
+                           help="the real arm's address, for --plant alpha5 (default port 6789)")
         q.add_argument("--scenario", default="free",
                        help="scenario, 1-DOF (default free) or n-DOF (e.g. alpha3-contact)")
         _add_config_args(q)
