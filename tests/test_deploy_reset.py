@@ -447,3 +447,18 @@ def test_master_restart_is_the_observers_steady_state(method, x, v, d_hat):
     if v == 0.0 and d_hat == 0.0:
         # two solvers of I - A_d (LAPACK, ours): apart by its conditioning (zoh: states ~4e7)
         np.testing.assert_allclose(z, master_state0(dob, T, x), rtol=1e-8)
+
+
+def test_ndof_a_lost_link_resumes_by_itself_with_resume_auto(ndof_cfg):
+    """The same 0.4 s loss with ``channel.resume = "auto"`` (and resume_max 1 s): no new master, no
+    reset; each site starts a new session at its fault and both resume by themselves, bumplessly, at
+    the link's return, within the limits, and track again (the session protocol, n DOF)."""
+    n, k_cut, k_back = 2500, 700, 1100
+    cfg = ndof_cfg.with_overrides({"channel.resume": "auto"})
+    loop = NdofLoop(cfg, n)
+    log = loop.run(n, drop=lambda k: k_cut <= k < k_back)
+    assert loop.m.fault is None and loop.s.fault is None
+    assert loop.m.stats["resumed"] == 1 and loop.s.stats["resumed"] == 1
+    assert_ndof_sane(log, loop.lim)
+    e = np.linalg.norm(log["x_s"] - log["x_d"], axis=1)
+    assert e[k_back + 1000:].max() < 2e-3

@@ -30,9 +30,9 @@ class DelayedLoop:
     direction: what was sent at k arrives at k + delay).  ``inject(k) -> (to_slave, to_master)``: extra
     datagrams that arrive at k before the genuine ones (an attacker); ``before(k, loop)``: e.g. resets."""
 
-    def __init__(self, cfg, n, delay=5, key_m=None, key_s=None):
+    def __init__(self, cfg, n, delay=5, key_m=None, key_s=None, limits=None):
         self.dev, self.plant = SimMasterDevice(cfg, n), SimSlavePlant(cfg, n)
-        self.lim = SiteLimits.from_config(cfg)
+        self.lim = limits or SiteLimits.from_config(cfg)
         self.m = MasterController(cfg, self.lim, key=key_m).activate()
         self.s = SlaveController(cfg, self.lim, key=key_s).activate()
         self.delay = delay
@@ -42,7 +42,7 @@ class DelayedLoop:
         self.k = 0
         self.log = collections.defaultdict(list)
 
-    def run(self, n, inject=None, before=None):
+    def run(self, n, inject=None, before=None, drop=None):
         for _ in range(n):
             k = self.k
             if before is not None:
@@ -55,8 +55,10 @@ class DelayedLoop:
                 self.s.receive(msg)
             x_m, v_m, f_h, a_m = self.dev.read()
             x_s, v_s, f_s = self.plant.read()
-            u, to_slave = self.m.update(t, x_m, v_m, f_h, self.bwd.popleft(), a_m)
-            tau, to_master = self.s.update(t, x_s, v_s, f_s, self.fwd.popleft())
+            lost = drop is not None and drop(k)           # an outage: nothing arrives at k
+            got_m, got_s = self.bwd.popleft(), self.fwd.popleft()
+            u, to_slave = self.m.update(t, x_m, v_m, f_h, None if lost else got_m, a_m)
+            tau, to_master = self.s.update(t, x_s, v_s, f_s, None if lost else got_s)
             self.fwd.append(to_slave)
             self.bwd.append(to_master)
             self.sent_m.append(to_slave)
@@ -400,3 +402,66 @@ def test_sites_with_other_settings_refuse_each_other_at_the_hello_naming_the_key
     assert len(err_s) == 1 and "settings mismatch: " in err_s[0] and key in err_s[0], err_s
     assert len(err_m) == 1 and "settings mismatch: " in err_m[0] and "(the slave at 127.0.0.1:" in err_m[0]
     assert "running" not in procs.stderr("slave") + procs.stderr("master")
+
+
+# ------------------------------------------------------------------------------------------------
+# resume = "auto"
+# ------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("key", [None, KEY], ids=["insecure", "authenticated"])
+@pytest.mark.parametrize("scenario", ["free", "contact"])
+def test_a_150_ms_outage_rides_through_with_resume_auto(scenario, key):
+    """Both directions lost for 150 ms (both watchdogs of 0.1 s fire): with ``channel.resume = "auto"``
+    each site starts a new session at its fault and both resume by themselves, bumplessly, within a
+    round trip of the link's return; no command saturates longer than the safe ramp, and the arm
+    tracks again within a second. With the default "latched" the same outage leaves both in their fault
+    state."""
+    n, k0, k1 = 3000, 1200, 1350
+    cfg = uwteleop.simulate(scenario, **{"sim.t_final": n * T, "channel.resume": "auto"}).config
+    loop = DelayedLoop(cfg, n + 1, key_m=key, key_s=key)
+    log = loop.run(n, drop=lambda k: k0 <= k < k1)
+    assert log["fault_s"][k1 - 1] and log["fault_m"][k1 - 1]                 # both lost the link
+    assert loop.m.fault is None and loop.s.fault is None                       # and resumed
+    assert loop.m.stats["resumed"] == loop.s.stats["resumed"] == 1
+    for side in ("fault_m", "fault_s"):
+        back = np.flatnonzero(~log[side][k1:])[0]
+        assert back * T <= 0.05, (side, back)          # a round trip of the 5-sample link and a few
+    assert longest_run(log["sat_s"]) <= 50 and longest_run(log["sat_m"]) <= 50
+    # tracking as the run without the outage within 1 s (in contact the wall keeps x_s from x_m in both
+    # runs; the hand, without force feedback during the outage, pushed the master 49 mm past the clean
+    # run's, and the slave's reference filter brings the arm there along a critically damped path:
+    # 7 mm off at 0.5 s, 1 mm at 0.8 s, measured)
+    clean = DelayedLoop(cfg, n + 1, key_m=key, key_s=key).run(n)
+    sel = log["t"] > k1 * T + 1.0
+    e, e_clean = (np.abs(r["x_s"][sel] - r["x_m"][sel]).max() for r in (log, clean))
+    assert e < 1.5 * e_clean + 1e-3, (e, e_clean)
+    latched = DelayedLoop(uwteleop.simulate(scenario, **{"sim.t_final": n * T}).config, n + 1, key_m=key,
+                          key_s=key)
+    latched.run(n, drop=lambda k: k0 <= k < k1)
+    assert latched.m.fault.startswith(("link lost", "peer fault"))
+    assert latched.s.fault.startswith(("link lost", "peer fault"))
+    assert latched.s.stats["resumed"] == 0
+
+
+def test_an_outage_longer_than_resume_max_latches():
+    """resume_max = 0.2 s and a 0.5 s outage: the handshake comes too late, both stay in their fault
+    state until reset(), then resume as after any reset."""
+    n, k0, k1 = 2500, 800, 1300
+    cfg = uwteleop.simulate("free", **{"sim.t_final": n * T, "channel.resume": "auto",
+                                       "channel.resume_max": 0.2}).config
+    loop = DelayedLoop(cfg, n + 1)
+    log = loop.run(1800, drop=lambda k: k0 <= k < k1)
+    assert loop.m.fault is not None and loop.s.fault is not None
+    assert loop.s.stats["resumed"] == 0 and log["fault_s"][-1]
+    loop.m.reset()
+    loop.s.reset()
+    log = loop.run(n - 1800)
+    assert loop.m.fault is None and loop.s.fault is None
+
+
+def test_resume_keys_are_checked():
+    with pytest.raises(ConfigError, match="channel.resume"):
+        uwteleop.simulate("free", **{"channel.resume": "sometimes"})
+    with pytest.raises(ConfigError, match="channel.resume_max"):
+        SiteLimits(resume_max=0.0)
+    with pytest.raises(ConfigError, match="channel.resume = 'x': must be one of latched, auto"):
+        SiteLimits(resume="x")

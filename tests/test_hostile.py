@@ -191,6 +191,8 @@ BAD_VALUES = [
     ("channel.loss", "1.0", r"\[0, 1\)"), ("channel.burst", "0.5", "must be >= 1"),
     ("channel.passivity", "magic", "must be one of"), ("channel.preset", "bogus", "must be one of"),
     ("channel.b_wave", "0", "must be > 0"), ("channel.timeout", "0", "must be > 0"),
+    ("channel.resume", "sometimes", "must be one of"), ("channel.resume", "1", "must be one of"),
+    ("channel.resume_max", "0", "must be > 0"), ("channel.resume_max", "nan", "finite"),
     ("channel.jitter", "nan", "finite"), ("master.f_max", "0", "must be > 0"),
     ("slave.tau_max", "-inf", "finite"), ("slave.safe_mode", "float", "must be one of"),
     ("nosuch.key", "1", "unknown section"), ("sim.nosuch", "1", "unknown key sim.nosuch"),
@@ -624,6 +626,20 @@ CASES += [
          match="at most", setup=_write("s.toml", MC)),
     Case("montecarlo-cli-seed-neg", ["montecarlo", "s.toml", "--seed", "-4", "--out", "st", "--quiet"],
          match="seed", setup=_write("s.toml", MC)),
+]
+
+# -- sessions and authentication (issue 21): serve --key FILE ------------------------------------------
+CASES += [
+    Case("serve-key-missing-file", ["serve", "slave", "--listen", "127.0.0.1:1", "--key", "no.key"],
+         match=r"--key 'no.key': cannot read it"),
+    Case("serve-key-too-short", ["serve", "master", "--connect", "127.0.0.1:1", "--key", "k"],
+         match=r"--key 'k': 5 bytes; a pre-shared key needs at least 16", setup=_write("k", "short")),
+    Case("serve-key-empty", ["serve", "slave", "--listen", "127.0.0.1:1", "--key", "k"],
+         match=r"--key 'k': 0 bytes", setup=_write("k", "")),
+    Case("serve-key-is-a-folder", ["serve", "slave", "--listen", "127.0.0.1:1", "--key", "."],
+         match=r"--key '\.': cannot read it"),
+    Case("serve-resume-bad", ["serve", "slave", "--listen", "127.0.0.1:1", "--set", "channel.resume=maybe"],
+         match="channel.resume"),
 ]
 
 # -- the Reach Alpha 5 (issue 21): serve slave --plant alpha5 --arm, uwteleop emulate alpha5 -----------

@@ -117,6 +117,11 @@ class ChannelParams(Section):
     tdpa_drift_gain: float = P(0.0, "1/s", "rate at which the slave's TDPA feeds its drift back", ge=0.0)
     timeout: float = P(0.1, "s", "a deployed site's watchdog: no valid message for this long -> fault",
                        gt=0.0, le=3600.0)
+    resume: str = P("latched", "", "a deployed site after a lost link: latched (until reset) | auto (resumes "
+                    "by itself after a clean handshake, within resume_max of the fault)",
+                    choices=("latched", "auto"))
+    resume_max: float = P(1.0, "s", "resume = auto: the longest a lost link may last and still resume by "
+                          "itself (longer ones latch)", gt=0.0, le=3600.0)
     a_filter: float = P(200.0, "rad/s", "bandwidth of the slave's derivative of the wave channel's v_m_rx "
                         "(wave only: under TDPA the slave takes the received a_m as sent)", gt=0.0)
     mmt_memory: float = P(1.0, "s", "mmt: the time constant of the slave's estimator's forgetting, "

@@ -91,6 +91,8 @@ class _NdofSite:
         self._link = Link(self.KIND_OUT, self.KIND_IN, self.n, self.key)   # sessions, authentication
         self._out_codec, self._in_codec = self._link.out, self._link.inc
         self._await_peer = False           # after a reset: a flagged message of the peer waits (1-DOF's)
+        self._resuming = 0                 # resume = "auto" (the 1-DOF site's): 1 waiting, 2 latched
+        self.n_resumed = 0
         self._seq_out = 0
         self._last_cmd = np.zeros(self.n)
         self._started = False              # activated since configure
@@ -129,9 +131,35 @@ class _NdofSite:
         self._clear()
         self._link.restart()
         self._await_peer = True
+        self._resuming = 0
         if kept is not None:
             self._keep_estimates(kept)
         self._start = Z.START_RAMP
+
+    def _resume(self) -> None:
+        """``channel.resume = "auto"``: :meth:`reset` with the session the peer answered kept (the 1-DOF
+        site's ``_resume``)."""
+        link = self._link
+        kept = link.session, link.peer, link.linked, link.seq_in
+        self.reset()
+        link.session, link.peer, link.linked, link.seq_in = kept
+        self.n_resumed += 1
+
+    def command(self, msg=None) -> np.ndarray:
+        """The command per joint at the last published sample, after taking ``msg`` (u_m [N m] of the
+        master, tau_s [N m] of the slave)."""
+        cmd = self._command(msg)
+        self._after_sample()
+        return cmd
+
+    def _after_sample(self) -> None:
+        """A link lost (or a peer that lost it) under ``resume = "auto"``: a new session at once (the
+        1-DOF site's ``_after_sample``)."""
+        if self.limits.resume == "auto" and self._resuming == 0 and self._fault is not None \
+                and self._fault[0] in (Z.F_LINK, Z.F_PEER):
+            self._link.restart()
+            self._resuming = 1
+            self._await_peer = True
 
     def _estimates(self):
         return None
@@ -176,6 +204,10 @@ class _NdofSite:
         if msg is None:
             return False
         v = self._link.admit(msg)           # (flags, session, echo, seq, t_send, payload...)
+        if self._resuming == 1 and self._link.linked:   # the peer answered the new session: resume?
+            self._resuming = 2
+            if (self._t_prev or 0.0) - self._fault[3] <= self.limits.resume_max:
+                self._resume()
         if v is None:
             return False
         if self._await_peer:
@@ -279,7 +311,8 @@ class _NdofSite:
     def stats(self) -> dict:
         lk = self._link
         return dict(sent=self.n_sent, received=self.n_received, dropped=lk.n_dropped, rejected=lk.n_rejected,
-                    lost=lk.n_lost, saturated=self.n_saturated, rate_limited=self.n_rate_limited)
+                    lost=lk.n_lost, saturated=self.n_saturated, rate_limited=self.n_rate_limited,
+                    resumed=self.n_resumed)
 
     @property
     def rejected_by_reason(self) -> dict:
@@ -362,7 +395,7 @@ class NdofMasterController(_NdofSite):
         # u_m (wave) and E_m (TDPA): the n-DOF sites run the raw link
         return self._send(t, np.concatenate([x, xd, xdd, np.zeros(2 * self.n)]))
 
-    def command(self, msg=None) -> np.ndarray:
+    def _command(self, msg=None) -> np.ndarray:
         """u_m [N m] per joint at the last published sample, after taking ``msg``."""
         self.receive(msg)
         if self.lifecycle != "active":
@@ -513,7 +546,7 @@ class NdofSlaveController(_NdofSite):
             - J.T @ (a.K_d * phi)                                            # eq. (18), static + PD
         return np.clip(tau, -self._tau_lim, self._tau_lim)
 
-    def command(self, msg=None) -> np.ndarray:
+    def _command(self, msg=None) -> np.ndarray:
         """tau_s [N m] per joint at the last published sample, after taking ``msg``."""
         self.receive(msg)
         if self.lifecycle != "active":

@@ -120,6 +120,13 @@ class SiteLimits:
         Samples a position reading may stay bit-identical under a large command (stuck-sensor rule).
     stuck_fraction : float
         "Large command": |command| >= stuck_fraction x (f_max or tau_max); in (0, 1].
+    resume : str
+        After a lost link (``link lost``, or ``peer fault`` of a peer that lost it): ``"latched"``, the
+        fault holds until ``reset()``; ``"auto"``, the site starts a new session at once and resumes by
+        itself, bumplessly, when the peer answers it (a clean handshake: :mod:`uwteleop.deploy.session`)
+        within ``resume_max`` of the fault.  Key ``channel.resume``.
+    resume_max : float
+        The longest a lost link may last and still resume by itself [s] (key ``channel.resume_max``).
     safe_ramp : float
         Time over which a site's command ramps from the last applied one to the safe one when it enters
         its fault state, and the master's command in again after a reset [s] (>= 0; 0: at once).  Long
@@ -136,6 +143,8 @@ class SiteLimits:
     stuck_samples: int = 100
     stuck_fraction: float = 0.5
     safe_ramp: float = 0.05
+    resume: str = "latched"
+    resume_max: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "f_max", _positive("master.f_max", self.f_max))
@@ -154,6 +163,9 @@ class SiteLimits:
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not (math.isfinite(r) and r >= 0.0):
             raise ConfigError(f"safe_ramp = {r!r}: must be a finite number >= 0 [s]")
         object.__setattr__(self, "safe_ramp", float(r))
+        if self.resume not in ("latched", "auto"):
+            raise ConfigError(f"channel.resume = {self.resume!r}: must be one of latched, auto")
+        object.__setattr__(self, "resume_max", _positive("channel.resume_max", self.resume_max))
 
     @classmethod
     def from_config(cls, cfg, **overrides) -> SiteLimits:
@@ -173,6 +185,8 @@ class SiteLimits:
             safe_mode=getattr(cfg.slave, "safe_mode", d.safe_mode),
             sensor_limit=cfg.sim.state_limit,
             safe_ramp=getattr(cfg.slave, "safe_ramp", d.safe_ramp),
+            resume=getattr(getattr(cfg, "channel", None), "resume", d.resume),
+            resume_max=getattr(getattr(cfg, "channel", None), "resume_max", d.resume_max),
         )
         vals.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**vals)

@@ -362,12 +362,17 @@ class _Site:
         self._out_codec, self._in_codec = self._link.out, self._link.inc
         self._flags0 = W.FLAG_TAG if self.key is not None else 0       # of every message it packs
         self._await_peer = False                 # after a reset: a flagged message of the peer waits
+        self._resuming = 0                       # resume = "auto": 1 a new session since the link was
+        #                                          lost, waiting for the peer's answer; 2 latched (too late)
+        self.n_resumed = 0
         # the hot path: memoryviews of the work vector (Python reads and writes them ~2x faster than
         # numpy's item access, and a read gives a float), bound methods, constants
         self._yv, self._sv, self._ov = memoryview(self._y), memoryview(self._s), memoryview(self._out)
         oc = self._out_codec
         self._pack, self._buf, self._seal = oc.pack_into, oc.buffer, self._link.seal
         self._admit = self._link.admit
+        self._auto = self.limits.resume == "auto"
+        self._resume_max = self.limits.resume_max
         self._seq_out = 0
         self._type_fault = ""
         self._flag = W.FLAG_FAULT                # of the last published packet
@@ -427,8 +432,27 @@ class _Site:
         self._y[:] = 0.0
         self._y[self.Y_J] = -1.0
         self._type_fault = ""
-        self._link.restart()
         self._await_peer = True
+        self._link.restart()
+        self._resuming = 0
+
+    def _resume(self) -> None:
+        """``channel.resume = "auto"``: the peer answered the new session started at the lost link, within
+        ``resume_max`` of it: the bumpless restart of :meth:`reset` with that session kept."""
+        link = self._link
+        session, peer, linked, seq = link.session, link.peer, link.linked, link.seq_in
+        self.reset()
+        link.session, link.peer, link.linked, link.seq_in = session, peer, linked, seq
+        self.n_resumed += 1
+
+    def _after_sample(self) -> None:
+        """After the kernel: a link lost (or a peer that lost it) under ``resume = "auto"`` starts a new
+        session at once, so that the peer's answer to it can resume the pair (:meth:`receive`)."""
+        if self._auto and self._resuming == 0 and self._sv[Z.S_FAULT] in (Z.F_LINK, Z.F_PEER):
+            self._link.restart()
+            self._resuming = 1
+            self._await_peer = True
+
 
     # -- messages ------------------------------------------------------------------------------------
     def receive(self, msg) -> bool:
@@ -439,6 +463,11 @@ class _Site:
         if msg is None:
             return False
         v = self._admit(msg)                        # (flags, session, echo, seq, t_send, payload...)
+        if self._resuming == 1 and self._link.linked:   # the peer answered the new session: resume?
+            self._resuming = 2                          # latched, unless within resume_max:
+            # the last measured time (S_T_PREV stays at the fault: the checks skip a faulted site)
+            if self._yv[0] - self._sv[Z.S_FAULT_T] <= self._resume_max:
+                self._resume()
         if v is None:
             return False
         if self._await_peer:
@@ -458,7 +487,8 @@ class _Site:
         whose command was saturated."""
         lk = self._link
         return dict(sent=self.n_sent, received=self.n_received, dropped=lk.n_dropped,
-                    rejected=lk.n_rejected, lost=lk.n_lost, saturated=int(self._s[Z.S_N_SAT]))
+                    rejected=lk.n_rejected, lost=lk.n_lost, saturated=int(self._s[Z.S_N_SAT]),
+                    resumed=self.n_resumed)
 
     @property
     def rejected_by_reason(self) -> dict:
@@ -604,6 +634,7 @@ class MasterController(_Site):
             return 0.0, self._faulty_message()
         _master_sample(self._w, self._k)
         if self._flag or self._sv[Z.S_FAULT] != 0.0:
+            self._after_sample()
             return self._ov[0], self._faulty_message()
         r = self._rfv                               # the packet the channel's master port made
         lk = self._link
@@ -700,6 +731,7 @@ class SlaveController(_Site):
             return 0.0, self._faulty_message()
         _slave_sample(self._w, self._k)
         if self._flag or self._sv[Z.S_FAULT] != 0.0:
+            self._after_sample()
             return self._ov[0], self._faulty_message()
         r = self._rbv                               # the packet the channel's slave port made
         lk = self._link
