@@ -149,6 +149,14 @@ def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(
     traj = read_csv(tmp_path / "s" / "trajectory.csv")
     assert set(traj) >= {"t", "x_s", "tau_s", "fault", "period"}
     assert np.all(np.diff(traj["t"]) > 0)
+    # the operator-to-arm error aligned by device sample, against the two logs read independently: the
+    # master's row k holds the x_m it sent from its sample k, the slave's row k its x_s at its sample k
+    op = ss["operator_to_arm"]
+    m_traj = read_csv(tmp_path / "m" / "trajectory.csv")
+    e = m_traj["x_m"] - traj["x_s"]
+    assert op["samples"] > 0.9 * 3000
+    assert op["rms"] == pytest.approx(np.sqrt(np.mean(e * e)), rel=0.02)
+    assert op["vs_simulated"] == pytest.approx(op["rms"] / ss["simulated"]["rms_pos_error"])
     bad = wall_clock_checks(ms, ss, {"rms_pos_error": ss["simulated"]["rms_pos_error"],
                                      "rms_force_error": ms["simulated"]["rms_force_error"]}, traj)
     assert_on_time_or_skip_if_loaded(load, ms, ss, bad)

@@ -67,7 +67,7 @@ from . import safety as Z
 from . import wire as W
 from .session import load_key, parse_settings, settings_message, settings_mismatch
 from .devices import DEVICES, NDOF_DEVICES, NDOF_PLANTS, PLANTS
-from .site import YM_F_S, YS_V_M, YS_X_M, MasterController, SlaveController
+from .site import YM_F_S, YS_V_M, YS_X_M, YS_XM_NEW, MasterController, SlaveController
 
 __all__ = ["add_subcommand", "parse_address", "run_master", "run_slave"]
 
@@ -217,6 +217,31 @@ class _Family:
     def fault_code(self) -> int:
         raise NotImplementedError
 
+    # -- the operator-to-arm error, aligned by device sample (the slave) ---------------------------
+    _x_sent = None
+
+    def note_received(self, ctl) -> None:
+        """The obeyed message's master sample index j = seq - 1 and its x_m, into the table of the
+        master's positions by sample (the slave's loop; made at the first message)."""
+        if self._x_sent is None:
+            self._x_sent = np.full((self.n_samples, self.n if self.ndof else 1), np.nan)
+        j = ctl._link.seq_in - 1
+        if 0 <= j < self._x_sent.shape[0]:
+            self._x_sent[j] = self.sent_position(ctl)
+
+    def operator_to_arm(self, log: np.ndarray) -> dict:
+        """The tracking error against the master's position *at the same device sample* (x_m(k) as the
+        master sent it from its sample k, whenever it arrived), over the samples without fault that have
+        it: what the simulator's ``rms_pos_error`` measures.  The received-reference error
+        (``rms_pos_error``) hides the link's delay; this one includes it."""
+        x_sent = self._x_sent
+        if x_sent is None or not self.is_slave:
+            return dict(rms=math.nan, max=math.nan, samples=0)
+        k = min(x_sent.shape[0], log.shape[0])
+        ok = (log[:k, self.fault_col] == 0) & np.all(np.isfinite(x_sent[:k]), axis=1)
+        e = self.aligned_error(log[:k][ok], x_sent[:k][ok])
+        return dict(rms=_rms(e), max=float(e.max()) if e.size else math.nan, samples=int(ok.sum()))
+
     def finish(self, log: np.ndarray) -> None:
         """Complete the log after the loop (the n-DOF sites defer their per-joint columns)."""
         self.fill_rows(log, 0, log.shape[0])
@@ -280,6 +305,12 @@ class _OneDof(_Family):
 
     def fault_code(self) -> int:
         return int(self.ctl._s[Z.S_FAULT])
+
+    def sent_position(self, ctl):
+        return ctl._y[YS_XM_NEW]
+
+    def aligned_error(self, rows, x_sent):
+        return np.abs(x_sent[:, 0] - rows[:, 1])           # x_m(k) - x_s(k)
 
     def errors(self, log: np.ndarray) -> dict:
         ok = log[:, self.fault_col] == 0
@@ -419,6 +450,15 @@ class _Ndof(_Family):
     def _block(self, log, name):
         i = 1 + (NDOF_SLAVE_FIELDS if self.is_slave else NDOF_MASTER_FIELDS).index(name) * self.n
         return log[:, i:i + self.n]
+
+    def sent_position(self, ctl):
+        return ctl._new[:self.n]                          # the master's task position x_m
+
+    def aligned_error(self, rows, x_sent):
+        S = self.ctl.S
+        x_d = S.x_s0 + self.cfg.master.k_pos * (x_sent - S.x_m0)   # the slave's reference of eq. (16)
+        i = 1 + NDOF_SLAVE_FIELDS.index("x_s") * self.n
+        return np.linalg.norm(x_d - rows[:, i:i + self.n], axis=1)
 
     def errors(self, log: np.ndarray) -> dict:
         """The n-DOF simulator's error norms (uwteleop.ndof.engine.compute_metrics): |x_d - x_s| and
@@ -652,6 +692,7 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
     recv = sock.recvfrom if is_slave else sock.recv
     receive = ctl.receive
     link = ctl._link
+    note = fam.note_received
     fault_code = fam.fault_code
     i_fault, i_period, i_compute = fam.fault_col, fam.fault_col + 1, fam.fault_col + 2
     if first_msg is not None:
@@ -686,8 +727,11 @@ def _loop(fam: _Family, ctl, step, log_row, sock, peer, n, T, spin, sig, log, fi
                             _remember(answered, addr, start)
                             _say(site, f"refused the master at {addr[0]}:{addr[1]}: {line}")
                     continue
-                if receive(data) or link.adopted:
+                if receive(data):
                     peer = addr                   # answer the peer the session protocol heard
+                    note(ctl)
+                elif link.adopted:
+                    peer = addr
                 elif not link.valid(data) and start - answered.get(addr, -math.inf) >= ANSWER_EVERY:
                     other = _answer_mismatch(sock, fam, data, addr)   # another family: tell it (it stops)
                     if other is not None:
@@ -876,9 +920,15 @@ def _write(out: Path, fam: _Family, log, n_done, missed, events, ctl, T, duratio
                    authenticated=ctl.key is not None,
                    faults=events, fault=ctl.fault)
     metrics.update(fam.errors(log))
+    if fam.is_slave:
+        metrics["operator_to_arm"] = fam.operator_to_arm(log)
     if hasattr(fam.device, "stats"):          # a real device's own counts (reach.ReachAlpha5)
         metrics["device"] = fam.device.stats()
     metrics["simulated"] = _simulated(fam, duration)
+    if fam.is_slave:
+        sim = metrics["simulated"]["rms_pos_error"]
+        op = metrics["operator_to_arm"]
+        op["vs_simulated"] = op["rms"] / sim if sim else math.nan
     from ..provenance import versions
 
     metrics["versions"] = versions()
