@@ -125,6 +125,27 @@ def assert_on_time_or_skip_if_loaded(load: Load, ms: dict, ss: dict, bad: list[s
     assert not bad, f"on a quiet machine ({load.describe(missed, samples)}): {'; '.join(bad)}"
 
 
+def realtime_options() -> tuple[list, list]:
+    """The real-time options for the two sites where the machine allows them: each pinned to its own CPU
+    (``--cpu``) if there are two, SCHED_FIFO priority 10 and locked memory if this process may set them
+    (tried here and put back)."""
+    import ctypes
+
+    cpus = sorted(os.sched_getaffinity(0))
+    s, m = ([f"--cpu={cpus[0]}"], [f"--cpu={cpus[1]}"]) if len(cpus) >= 2 else ([], [])
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        s, m = s + ["--rt-priority", "10"], m + ["--rt-priority", "10"]
+    except (PermissionError, OSError, AttributeError):
+        pass
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(1) == 0:                   # MCL_CURRENT, then undone: may this user lock memory?
+        libc.munlockall()
+        s, m = s + ["--mlockall"], m + ["--mlockall"]
+    return s, m
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(420)
 def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(procs, tmp_path):
@@ -133,12 +154,15 @@ def test_two_processes_on_loopback_keep_the_period_and_track_like_the_simulator(
     # a shared CI machine can stall a process for ~0.1 s (seen at load 7 on 2 cores): a watchdog of 1 s
     # here, since this test is about the period and the errors; the next test is about the watchdog
     common = ["--scenario", "contact", "--duration", "3", "--wait", "120", "--timeout", "1.0"]
+    rt_s, rt_m = realtime_options()
     slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
-                        *common)
+                        *common, *rt_s)
     master = procs.start("master", "master", "--connect", f"127.0.0.1:{port}", "--out",
-                         str(tmp_path / "m"), *common)
+                         str(tmp_path / "m"), *common, *rt_m)
     assert master.wait(timeout=180) == 0, procs.stderr("master")
     assert slave.wait(timeout=60) == 0, procs.stderr("slave")
+    if "--rt-priority" in rt_s:
+        assert "slave: SCHED_FIFO priority 10" in procs.stderr("slave")
     ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
     for m in (ms, ss):

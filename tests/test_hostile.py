@@ -640,6 +640,16 @@ CASES += [
          match=r"--key '\.': cannot read it"),
     Case("serve-resume-bad", ["serve", "slave", "--listen", "127.0.0.1:1", "--set", "channel.resume=maybe"],
          match="channel.resume"),
+    Case("serve-rt-priority-0", ["serve", "slave", "--listen", "127.0.0.1:1", "--rt-priority", "0"],
+         match=r"--rt-priority 0: must be 1 \.\. 99"),
+    Case("serve-rt-priority-100", ["serve", "master", "--connect", "127.0.0.1:1", "--rt-priority", "100"],
+         match=r"--rt-priority 100: must be 1 \.\. 99"),
+    Case("serve-rt-priority-text", ["serve", "slave", "--listen", "127.0.0.1:1", "--rt-priority", "high"],
+         match="invalid int value: 'high'"),
+    Case("serve-cpu-absent", ["serve", "slave", "--listen", "127.0.0.1:1", "--cpu", "4096"],
+         match="--cpu 4096: not a CPU this process may use"),
+    Case("serve-cpu-negative", ["serve", "slave", "--listen", "127.0.0.1:1", "--cpu=-1"],
+         match="--cpu -1: not a CPU"),
 ]
 
 # -- the Reach Alpha 5 (issue 21): serve slave --plant alpha5 --arm, uwteleop emulate alpha5 -----------

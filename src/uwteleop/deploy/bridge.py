@@ -953,6 +953,54 @@ def _arm_option(args, site) -> dict:
     return {}
 
 
+# --------------------------------------------------------------------------------------------------
+# real-time set-up (--cpu, --mlockall, --rt-priority)
+# --------------------------------------------------------------------------------------------------
+def _realtime_setup(args) -> None:
+    """Before the warm-up: pin the process to ``--cpu`` (``sched_setaffinity``), lock its memory
+    (``--mlockall``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``, no page fault in the loop), and check that
+    ``--rt-priority`` may be set (set, then put back: the warm-up's compilation must not run at a
+    real-time priority).  Each refused with one line that says what the system needs."""
+    if args.cpu is not None:
+        cpus = os.sched_getaffinity(0)
+        if args.cpu not in cpus:
+            usable = ", ".join(map(str, sorted(cpus)))
+            raise ConfigError(f"--cpu {args.cpu}: not a CPU this process may use ({usable})")
+        os.sched_setaffinity(0, {args.cpu})
+    if args.mlockall:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(1 | 2) != 0:                      # MCL_CURRENT | MCL_FUTURE
+            err = ctypes.get_errno()
+            raise ConfigError(f"--mlockall: {os.strerror(err)} (the locked-memory limit: ulimit -l, or "
+                              "memlock in /etc/security/limits.conf; or CAP_IPC_LOCK)")
+    if args.rt_priority is not None:
+        lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+        if not lo <= args.rt_priority <= hi:
+            raise ConfigError(f"--rt-priority {args.rt_priority}: must be {lo} .. {hi} (SCHED_FIFO)")
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        except PermissionError:
+            raise ConfigError(f"--rt-priority {args.rt_priority}: not permitted (needs CAP_SYS_NICE or an "
+                              "rtprio limit: ulimit -r, rtprio in /etc/security/limits.conf)") from None
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
+def _realtime_start(args, site: str) -> None:
+    """Right before the loop: SCHED_FIFO at ``--rt-priority`` (checked by :func:`_realtime_setup`)."""
+    if args.rt_priority is not None:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        _say(site, f"SCHED_FIFO priority {args.rt_priority}")
+
+
+def _leave_realtime(args) -> None:
+    """After the loop: the normal scheduler again (the post-run work must not starve the machine)."""
+    if args.rt_priority is not None:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 def _setup(args, site):
     from ..config.resolve import resolve_scenario
     from ..io.files import prepare_out_dir
@@ -970,6 +1018,7 @@ def _setup(args, site):
             raise ConfigError(f"{opt} {value!r}: must be a finite number > 0")
     if not (math.isfinite(args.spin) and args.spin >= 0.0):
         raise ConfigError(f"--spin {args.spin!r}: must be a number >= 0 [us]")
+    _realtime_setup(args)
     out = prepare_out_dir(Path(args.out), args.force, expected=("trajectory.csv", "metrics.json")) \
         if args.out else None
     n = int(round(args.duration / cfg.sim.T))
@@ -979,7 +1028,7 @@ def _setup(args, site):
     if options:
         # a reply from the arm staler than the watchdog's channel.timeout is a fault, as a silent peer
         fam.device_options = {**options, "timeout": limits.timeout}
-    if key is None:
+    if key is None:                   # after every check: a refused start says one line
         _say(site, "insecure mode: messages are not authenticated, anyone on the network can drive this "
                    "site (--key FILE: docs/deployment.md, Authentication)")
     return fam, cfg, out, n
@@ -1002,6 +1051,7 @@ def run_slave(args) -> int:
         _say("slave", f"master at {peer[0]}:{peer[1]}; running {args.duration:g} s at {1 / cfg.sim.T:g} Hz")
         ctl.activate()
         plant.start()
+        _realtime_start(args, "slave")
         step, log_row = fam.bind(ctl, plant)
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "slave") if out is not None else None
@@ -1013,6 +1063,7 @@ def run_slave(args) -> int:
         else:
             plant.stop()
     finally:
+        _leave_realtime(args)
         sock.close()
         sig.restore()
         if stream is not None:
@@ -1042,6 +1093,7 @@ def run_master(args) -> int:
         _say("master", f"slave at {peer[0]}:{peer[1]}; running {args.duration:g} s at {1 / cfg.sim.T:g} Hz")
         ctl.activate()
         device.start()
+        _realtime_start(args, "master")
         step, log_row = fam.bind(ctl, device)
         log = np.zeros((n, len(fam.columns)))
         stream = _Stream(out / "trajectory.csv", fam, log, "master") if out is not None else None
@@ -1053,6 +1105,7 @@ def run_master(args) -> int:
         else:
             device.stop()
     finally:
+        _leave_realtime(args)
         sock.close()
         sig.restore()
         if stream is not None:
@@ -1108,6 +1161,12 @@ def add_subcommand(sub) -> None:
         q.add_argument("--key", metavar="FILE", default=None,
                        help="pre-shared key (>= 16 bytes, the same file on both sites): every message "
                             "authenticated with HMAC-SHA256; without it the insecure mode")
+        q.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                       help="run the loop at SCHED_FIFO priority N (1..99; needs CAP_SYS_NICE or an rtprio "
+                            "limit; the warm-up and the outputs at the normal priority)")
+        q.add_argument("--cpu", type=int, default=None, metavar="N", help="pin the process to CPU N")
+        q.add_argument("--mlockall", action="store_true",
+                       help="lock the process's memory (no page fault in the loop; needs a memlock limit)")
         q.add_argument("--spin", type=float, default=200.0, metavar="US",
                        help="busy-wait the last US microseconds before a deadline (default 200)")
         q.set_defaults(func=cmd_serve)
