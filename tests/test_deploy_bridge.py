@@ -225,10 +225,9 @@ def test_master_killed_slave_holds_then_resynchronises_after_an_explicit_reset(p
     changed = np.flatnonzero(np.diff(traj["x_m"]) != 0.0) + 1
     t_last = t[changed[t[changed] < t_lost][-1]]
     i_lost = np.flatnonzero(t >= t_lost)[0]
-    if "restarted" in causes[0]:     # the new master's hello came first: the slave knows at once
-        assert t_lost - t_last <= timeout
-    else:                            # the watchdog: the first period past the timeout
-        assert t[i_lost - 1] - t_last <= timeout < t_lost - t_last
+    # the watchdog: the first period past the timeout (the new master's hellos are of another session:
+    # a linked slave obeys none of them, since a packet of another session could be anyone's replay)
+    assert t[i_lost - 1] - t_last <= timeout < t_lost - t_last
     # holds: x_s stays at the position of the fault, the torque within its limit
     held = (t >= t_lost) & (t < t_reset)
     x_hold = traj["x_s"][np.flatnonzero(t < t_lost)[-1]]
@@ -471,10 +470,9 @@ def test_ndof_master_killed_slave_holds_then_resynchronises_after_an_explicit_re
     changed = np.flatnonzero(np.any(np.diff(x_d, axis=0) != 0.0, axis=1)) + 1
     t_last = t[changed[t[changed] < t_lost][-1]]
     i_lost = np.flatnonzero(t >= t_lost)[0]
-    if "restarted" in causes[0]:     # the new master's hello came first: the slave knows at once
-        assert t_lost - t_last <= timeout
-    else:                            # the watchdog: the first period past the timeout
-        assert t[i_lost - 1] - t_last <= timeout < t_lost - t_last
+    # the watchdog: the first period past the timeout (the new master's hellos are of another session:
+    # a linked slave obeys none of them, since a packet of another session could be anyone's replay)
+    assert t[i_lost - 1] - t_last <= timeout < t_lost - t_last
     # holds: the tool stays at its position at the fault (task space), the torques within the limit
     held = (t >= t_lost) & (t < t_reset)
     x_s = block(traj, "x_s")

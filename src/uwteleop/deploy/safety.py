@@ -352,9 +352,6 @@ def fault_text(code: int, field: str, value: float, limits: SiteLimits, peer: st
         return f"{name}: t = {value!r} after t = {t_prev!r}"
     if code == F_STUCK:
         return f"{name}: {stuck_msg}"
-    if code == F_LINK and value < 0.0:
-        return (f"{name}: the {peer} restarted (its messages began again at sequence 0); "
-                "reset() to resynchronise")
     if code == F_LINK:
         return (f"{name}: no valid message from the {peer} for {value:.4g} s "
                 f"(channel.timeout = {limits.timeout:g} s)")
