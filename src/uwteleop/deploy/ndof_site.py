@@ -58,13 +58,13 @@ from . import wire as W
 from ..blocks.master import master_restart
 from ..ndof.small import mtv, mv
 from ..ndof.step import asmc_step_limited, limit_asmc
-from .session import D_PEER_FAULT, Link, check_key
+from .session import SiteLink, check_key
 from .site import _dob_applied
 
 __all__ = ["NdofMasterController", "NdofSlaveController"]
 
 
-class _NdofSite:
+class _NdofSite(SiteLink):
     """Lifecycle, messages, checks and fault reporting of an n-DOF site (the 1-DOF rules)."""
 
     SITE = PEER = ""
@@ -88,11 +88,8 @@ class _NdofSite:
 
     def configure(self):
         """Build the state and the codecs; -> "inactive"."""
-        self._link = Link(self.KIND_OUT, self.KIND_IN, self.n, self.key)   # sessions, authentication
+        self._init_link(self.KIND_OUT, self.KIND_IN, self.n)          # sessions, authentication
         self._out_codec, self._in_codec = self._link.out, self._link.inc
-        self._await_peer = False           # after a reset: a flagged message of the peer waits (1-DOF's)
-        self._resuming = 0                 # resume = "auto" (the 1-DOF site's): 1 waiting, 2 latched
-        self.n_resumed = 0
         self._seq_out = 0
         self._last_cmd = np.zeros(self.n)
         self._started = False              # activated since configure
@@ -109,8 +106,7 @@ class _NdofSite:
             if self._started:               # again after deactivate: time, watchdog, link anew
                 self._t_prev = self._t_ref = None
                 self._have_msg = False
-                self._link.restart()
-                self._await_peer = True
+                self._restart_link()
             self._start = Z.START_RAMP if self._started else Z.START_CLEAN
             self._started = True
         self.lifecycle = "active"
@@ -129,21 +125,13 @@ class _NdofSite:
         from its measurement, the estimates kept unless ``restore_estimates`` (module docstring)."""
         kept = self._estimates() if not restore_estimates else None
         self._clear()
-        self._link.restart()
-        self._await_peer = True
-        self._resuming = 0
+        self._restart_link()
         if kept is not None:
             self._keep_estimates(kept)
         self._start = Z.START_RAMP
 
-    def _resume(self) -> None:
-        """``channel.resume = "auto"``: :meth:`reset` with the session the peer answered kept (the 1-DOF
-        site's ``_resume``)."""
-        link = self._link
-        kept = link.session, link.peer, link.linked, link.seq_in
-        self.reset()
-        link.session, link.peer, link.linked, link.seq_in = kept
-        self.n_resumed += 1
+    def _fault_age(self) -> float:
+        return (self._t_prev or 0.0) - self._fault[3]
 
     def command(self, msg=None) -> np.ndarray:
         """The command per joint at the last published sample, after taking ``msg`` (u_m [N m] of the
@@ -153,13 +141,9 @@ class _NdofSite:
         return cmd
 
     def _after_sample(self) -> None:
-        """A link lost (or a peer that lost it) under ``resume = "auto"``: a new session at once (the
-        1-DOF site's ``_after_sample``)."""
-        if self.limits.resume == "auto" and self._resuming == 0 and self._fault is not None \
-                and self._fault[0] in (Z.F_LINK, Z.F_PEER):
-            self._link.restart()
-            self._resuming = 1
-            self._await_peer = True
+        """A link lost (or a peer that lost it) under ``resume = "auto"`` (``SiteLink._link_lost``)."""
+        if self._fault is not None and self._fault[0] in (Z.F_LINK, Z.F_PEER):
+            self._link_lost()
 
     def _estimates(self):
         return None
@@ -203,18 +187,9 @@ class _NdofSite:
         command."""
         if msg is None:
             return False
-        v = self._link.admit(msg)           # (flags, session, echo, seq, t_send, payload...)
-        if self._resuming == 1 and self._link.linked:   # the peer answered the new session: resume?
-            self._resuming = 2
-            if (self._t_prev or 0.0) - self._fault[3] <= self.limits.resume_max:
-                self._resume()
+        v = self._admit_message(msg)        # (flags, session, echo, seq, t_send, payload...)
         if v is None:
             return False
-        if self._await_peer:
-            if v[0] & W.FLAG_FAULT:         # the peer has not resumed yet (after our reset)
-                self._link._drop(D_PEER_FAULT)
-                return False
-            self._await_peer = False
         self.n_received += 1
         self._peer_fault = bool(v[0] & W.FLAG_FAULT)
         self._new = np.array(v[5:])
@@ -314,18 +289,7 @@ class _NdofSite:
                     lost=lk.n_lost, saturated=self.n_saturated, rate_limited=self.n_rate_limited,
                     resumed=self.n_resumed)
 
-    @property
-    def rejected_by_reason(self) -> dict:
-        return self._link.rejected_by_reason
 
-    @property
-    def dropped_by_reason(self) -> dict:
-        return self._link.dropped_by_reason
-
-    @property
-    def session(self) -> int:
-        """This site's session id now (a new one at every reset)."""
-        return self._link.session
 
 
 class NdofMasterController(_NdofSite):

@@ -44,8 +44,8 @@ from pathlib import Path
 from ..errors import ConfigError
 from . import wire as W
 
-__all__ = ["Link", "KEY_MIN", "SEQ_JUMP_MAX", "DROP_REASONS", "load_key", "check_key", "settings_message",
-           "parse_settings", "settings_mismatch"]
+__all__ = ["Link", "SiteLink", "KEY_MIN", "SEQ_JUMP_MAX", "DROP_REASONS", "load_key", "check_key",
+           "settings_message", "parse_settings", "settings_mismatch"]
 
 KEY_MIN = 16                  # bytes of a pre-shared key at least (128 bits)
 SEQ_JUMP_MAX = 1 << 20        # a linked peer's sequence number jumps by this much at most (17 min at 1 kHz)
@@ -236,3 +236,74 @@ def settings_mismatch(mine: dict, theirs: dict, me: str, peer: str) -> str | Non
         return None
     parts = [f"{k} = {theirs.get(k, '(none)')!r} ({peer}) / {mine.get(k, '(none)')!r} ({me})" for k in diff]
     return "settings mismatch: " + "; ".join(parts) + "; both sites need the same (docs/deployment.md)"
+
+
+class SiteLink:
+    """What the site controllers of both families share of the session protocol (a mixin of
+    ``site._Site`` and ``ndof_site._NdofSite``): the :class:`Link`, the wait for the peer's resumption
+    after a reset, ``channel.resume = "auto"`` and the counters' views.  A site provides ``reset()``,
+    ``limits`` and :meth:`_fault_age`."""
+
+    def _init_link(self, kind_out: int, kind_in: int, n: int) -> None:
+        self._link = Link(kind_out, kind_in, n, self.key)
+        self._await_peer = False           # after a reset: a flagged message of the peer waits
+        self._resuming = 0                 # resume = "auto": 1 a new session since the link was lost,
+        #                                    waiting for the peer's answer; 2 latched (too late)
+        self.n_resumed = 0
+
+    def _fault_age(self) -> float:
+        """Seconds from the fault to the last measured sample."""
+        raise NotImplementedError
+
+    def _admit_message(self, msg):
+        """The decoded message to obey, or None: the link's rules, then the wait for the peer's first
+        unflagged message after a reset; under ``resume = "auto"`` the peer's answer to the new session
+        resumes the site if it comes within ``resume_max`` of the fault."""
+        v = self._link.admit(msg)
+        if self._resuming == 1 and self._link.linked:
+            self._resuming = 2                 # latched, unless within resume_max:
+            if self._fault_age() <= self.limits.resume_max:
+                self._resume()
+        if v is None:
+            return None
+        if self._await_peer:
+            if v[0] & W.FLAG_FAULT:            # the peer has not resumed yet (after our reset)
+                self._link._drop(D_PEER_FAULT)
+                return None
+            self._await_peer = False
+        return v
+
+    def _restart_link(self) -> None:
+        """A reset's part: a new session, the peer's flagged messages waited out, no resumption pending."""
+        self._link.restart()
+        self._await_peer = True
+        self._resuming = 0
+
+    def _resume(self) -> None:
+        """``reset()`` with the session the peer answered kept (the bumpless restart, estimates kept)."""
+        link = self._link
+        kept = link.session, link.peer, link.linked, link.seq_in
+        self.reset()
+        link.session, link.peer, link.linked, link.seq_in = kept
+        self.n_resumed += 1
+
+    def _link_lost(self) -> None:
+        """The site entered ``link lost`` or ``peer fault``: under ``resume = "auto"`` a new session at
+        once, so that the peer's answer to it can resume the pair (:meth:`_admit_message`)."""
+        if self.limits.resume == "auto" and self._resuming == 0:
+            self._link.restart()
+            self._resuming = 1
+            self._await_peer = True
+
+    @property
+    def rejected_by_reason(self) -> dict:
+        return self._link.rejected_by_reason
+
+    @property
+    def dropped_by_reason(self) -> dict:
+        return self._link.dropped_by_reason
+
+    @property
+    def session(self) -> int:
+        """This site's session id now (a new one at every reset)."""
+        return self._link.session

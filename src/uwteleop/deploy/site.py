@@ -44,7 +44,7 @@ from ..errors import ConfigError
 from ..system import Config
 from . import safety as Z
 from . import wire as W
-from .session import D_PEER_FAULT, Link, check_key
+from .session import SiteLink, check_key
 
 __all__ = ["MasterController", "SlaveController"]
 
@@ -310,7 +310,7 @@ def _site_config(who: str, cfg) -> Config:
     raise ConfigError(f"{who}(cfg={shown}): must be a uwteleop Config (1-DOF) or None (the defaults)")
 
 
-class _Site:
+class _Site(SiteLink):
     """What both sites share: lifecycle, message bookkeeping, fault reporting, state access."""
 
     SITE = ""
@@ -358,21 +358,14 @@ class _Site:
         self._zc[:] = self._zc0
         self._y[self.Y_J] = -1.0                 # no packet held yet
         self._rfv, self._rbv, self._zcv = memoryview(self._rf), memoryview(self._rb), memoryview(self._zc)
-        self._link = Link(self.KIND_OUT, self.KIND_IN, 1, self.key)      # sessions, authentication
+        self._init_link(self.KIND_OUT, self.KIND_IN, 1)               # sessions, authentication
         self._out_codec, self._in_codec = self._link.out, self._link.inc
         self._flags0 = W.FLAG_TAG if self.key is not None else 0       # of every message it packs
-        self._await_peer = False                 # after a reset: a flagged message of the peer waits
-        self._resuming = 0                       # resume = "auto": 1 a new session since the link was
-        #                                          lost, waiting for the peer's answer; 2 latched (too late)
-        self.n_resumed = 0
         # the hot path: memoryviews of the work vector (Python reads and writes them ~2x faster than
         # numpy's item access, and a read gives a float), bound methods, constants
         self._yv, self._sv, self._ov = memoryview(self._y), memoryview(self._s), memoryview(self._out)
         oc = self._out_codec
         self._pack, self._buf, self._seal = oc.pack_into, oc.buffer, self._link.seal
-        self._admit = self._link.admit
-        self._auto = self.limits.resume == "auto"
-        self._resume_max = self.limits.resume_max
         self._seq_out = 0
         self._type_fault = ""
         self._flag = W.FLAG_FAULT                # of the last published packet
@@ -393,8 +386,7 @@ class _Site:
             if self._started:                    # again after deactivate: time, watchdog, link anew
                 s[Z.S_T_SET] = 0.0
                 s[Z.S_HAVE_MSG] = 0.0
-                self._link.restart()
-                self._await_peer = True
+                self._restart_link()
             s[Z.S_START] = Z.START_RAMP if self._started else Z.START_CLEAN
             self._started = True
         self.lifecycle = "active"
@@ -432,27 +424,17 @@ class _Site:
         self._y[:] = 0.0
         self._y[self.Y_J] = -1.0
         self._type_fault = ""
-        self._await_peer = True
-        self._link.restart()
-        self._resuming = 0
+        self._restart_link()
 
-    def _resume(self) -> None:
-        """``channel.resume = "auto"``: the peer answered the new session started at the lost link, within
-        ``resume_max`` of it: the bumpless restart of :meth:`reset` with that session kept."""
-        link = self._link
-        session, peer, linked, seq = link.session, link.peer, link.linked, link.seq_in
-        self.reset()
-        link.session, link.peer, link.linked, link.seq_in = session, peer, linked, seq
-        self.n_resumed += 1
+    def _fault_age(self) -> float:
+        # the last measured time (S_T_PREV stays at the fault: the checks skip a faulted site)
+        return self._yv[0] - self._sv[Z.S_FAULT_T]
 
     def _after_sample(self) -> None:
-        """After the kernel: a link lost (or a peer that lost it) under ``resume = "auto"`` starts a new
-        session at once, so that the peer's answer to it can resume the pair (:meth:`receive`)."""
-        if self._auto and self._resuming == 0 and self._sv[Z.S_FAULT] in (Z.F_LINK, Z.F_PEER):
-            self._link.restart()
-            self._resuming = 1
-            self._await_peer = True
-
+        """After the kernel: a link lost (or a peer that lost it) under ``resume = "auto"``
+        (:meth:`~uwteleop.deploy.session.SiteLink._link_lost`)."""
+        if self._sv[Z.S_FAULT] in (Z.F_LINK, Z.F_PEER):
+            self._link_lost()
 
     # -- messages ------------------------------------------------------------------------------------
     def receive(self, msg) -> bool:
@@ -462,19 +444,9 @@ class _Site:
         ``command``."""
         if msg is None:
             return False
-        v = self._admit(msg)                        # (flags, session, echo, seq, t_send, payload...)
-        if self._resuming == 1 and self._link.linked:   # the peer answered the new session: resume?
-            self._resuming = 2                          # latched, unless within resume_max:
-            # the last measured time (S_T_PREV stays at the fault: the checks skip a faulted site)
-            if self._yv[0] - self._sv[Z.S_FAULT_T] <= self._resume_max:
-                self._resume()
+        v = self._admit_message(msg)                # (flags, session, echo, seq, t_send, payload...)
         if v is None:
             return False
-        if self._await_peer:
-            if v[0] & W.FLAG_FAULT:                 # the peer has not resumed yet (after our reset)
-                self._link._drop(D_PEER_FAULT)
-                return False
-            self._await_peer = False
         self.n_received += 1
         self._take(v)
         return True
@@ -490,18 +462,6 @@ class _Site:
                     rejected=lk.n_rejected, lost=lk.n_lost, saturated=int(self._s[Z.S_N_SAT]),
                     resumed=self.n_resumed)
 
-    @property
-    def rejected_by_reason(self) -> dict:
-        return self._link.rejected_by_reason
-
-    @property
-    def dropped_by_reason(self) -> dict:
-        return self._link.dropped_by_reason
-
-    @property
-    def session(self) -> int:
-        """This site's session id now (a new one at every reset)."""
-        return self._link.session
 
     def _type_check_failed(self, values) -> None:
         """Check 1 (types), slow path: enter the fault state naming the first bad value."""
