@@ -532,14 +532,18 @@ def _remember(answered: dict, addr, when: float) -> None:
     answered[addr] = when
 
 
-def _answer_settings(sock, fam: _Family, addr) -> None:
-    """This slave's settings to a master of other settings (so that it can name them too)."""
-    msg = fam.settings_message()
-    for _ in range(3):                        # UDP: a lost answer would leave the master guessing
+def _send_thrice(sock, msg: bytes, addr) -> None:
+    """An answer at start-up, three times (UDP: a lost answer would leave the master guessing)."""
+    for _ in range(3):
         try:
             sock.sendto(msg, addr)
         except OSError:
             break
+
+
+def _answer_settings(sock, fam: _Family, addr) -> None:
+    """This slave's settings to a master of other settings (so that it can name them too)."""
+    _send_thrice(sock, fam.settings_message(), addr)
 
 
 def _answer_mismatch(sock, fam: _Family, data, addr) -> str | None:
@@ -547,12 +551,7 @@ def _answer_mismatch(sock, fam: _Family, data, addr) -> str | None:
     name the mismatch too) and return the master's family; None for anything else."""
     peer = fam.mismatch(data)
     if peer is not None:
-        hello = fam.hello()
-        for _ in range(3):                    # UDP: a lost answer would leave the master guessing
-            try:
-                sock.sendto(hello, addr)
-            except OSError:
-                break
+        _send_thrice(sock, fam.hello(), addr)
     return peer
 
 
