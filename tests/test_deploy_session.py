@@ -404,6 +404,130 @@ def test_sites_with_other_settings_refuse_each_other_at_the_hello_naming_the_key
     assert "running" not in procs.stderr("slave") + procs.stderr("master")
 
 
+def _warming_pair(slow_master: float, slow_slave: float, wait: float, slave_set=None):
+    """The bridge's start-up of both sites in this process, on loopback sockets, each site's warm-up
+    replaced by a sleep of the given length (a cold compile cache): the slave warms up, waits for the
+    hello and answers with its loop's first messages; the master warms up and waits for it.  Returns
+    ({site: what its start-up returned or raised}, {site: seconds it took})."""
+    import threading
+    import time
+
+    from uwteleop import Config
+    from uwteleop.deploy import bridge as B
+
+    cfg = Config()
+    sock_s = B._open_socket(bind=("127.0.0.1", 0))
+    peer = sock_s.getsockname()
+    sock_m = B._open_socket(connect=peer)
+    out, took = {}, {}
+
+    def family(site, c, slow):
+        fam = B._family(site, c, SiteLimits.from_config(c), "sim", 10, "free")
+        fam.warm_up = lambda: time.sleep(slow)
+        return fam
+
+    def slave():
+        t0 = time.monotonic()
+        try:
+            c = cfg.with_overrides(slave_set) if slave_set else cfg
+            fam = family("slave", c, slow_slave)
+            ctl, plant = fam.build()
+            B._warm_up_announced(sock_s, fam)
+            addr, hello = B._wait_for_hello(sock_s, ctl._link, wait, B._Signals(), fam)
+            ctl.receive(hello)
+            ctl.activate()
+            step, _ = fam.bind(ctl, plant)
+            for k in range(3):               # its loop's first messages (the first may be seq 0)
+                sock_s.sendto(step(k * cfg.sim.T), addr)
+            out["slave"] = addr
+        except Exception as exc:             # noqa: BLE001 (the test asserts what it was)
+            out["slave"] = exc
+        took["slave"] = time.monotonic() - t0
+
+    def master():
+        t0 = time.monotonic()
+        try:
+            fam = family("master", cfg, slow_master)
+            ctl, device = fam.build()
+            B._warm_up_announced(sock_m, fam, peer)
+            out["master"] = B._wait_for_slave(sock_m, peer, ctl._link, fam.master_hello(device), wait,
+                                              B._Signals(), fam)
+        except Exception as exc:             # noqa: BLE001
+            out["master"] = exc
+        took["master"] = time.monotonic() - t0
+
+    threads = [threading.Thread(target=f) for f in (slave, master)]
+    try:
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join(timeout=60)
+    finally:
+        sock_s.close()
+        sock_m.close()
+    return out, took
+
+
+@pytest.mark.parametrize("slow_master, slow_slave", [(0.0, 2.0), (2.0, 0.0), (2.0, 2.0)],
+                         ids=["slave-compiles", "master-compiles", "both-compile"])
+def test_a_peer_still_warming_up_is_waited_for_not_given_up_on(slow_master, slow_slave):
+    """Issue 21's start-up: on a cold compile cache a site needs minutes before its loop; the peer's
+    --wait (here 0.5 s) counts silence only, and a warming site is not silent (its settings every
+    0.25 s): a 2 s warm-up of either site or of both, 4x the wait, and they find each other."""
+    out, took = _warming_pair(slow_master, slow_slave, wait=0.5)
+    assert isinstance(out["master"], bytes), out
+    flags, seq = W.Codec(W.KIND_S2M, 1).decode(out["master"])[:2]
+    assert seq > 0 and not flags & W.FLAG_FAULT
+    assert isinstance(out["slave"], tuple), out
+    assert min(took.values()) >= max(slow_master, slow_slave)
+
+
+def test_settings_that_differ_are_found_while_the_sites_warm_up():
+    """A wave slave and a master without a passivity layer, the slave warming up for 1 s: each site
+    stops with the one line naming channel.passivity, the master without waiting for the slave's
+    warm-up to end, the slave as soon as its own ends."""
+    from uwteleop.errors import UwteleopError
+
+    out, took = _warming_pair(0.0, 1.0, wait=0.3, slave_set={"channel.passivity": "wave"})
+    for site in ("master", "slave"):
+        assert isinstance(out[site], UwteleopError), out
+        assert str(out[site]).startswith("settings mismatch: ") and "channel.passivity" in str(out[site])
+    assert took["master"] < 1.0 <= took["slave"]
+
+
+def test_a_peer_that_goes_silent_is_given_up_on_after_wait():
+    """A slave that says it is warming up for 1 s and then goes silent: the master's --wait (0.3 s)
+    counts from the slave's last word, and it gives up with the usual line."""
+    import threading
+    import time
+
+    from uwteleop import Config
+    from uwteleop.deploy import bridge as B
+    from uwteleop.errors import UwteleopError
+
+    cfg = Config()
+    sock_s = B._open_socket(bind=("127.0.0.1", 0))
+    peer = sock_s.getsockname()
+    sock_m = B._open_socket(connect=peer)
+    fam_s = B._family("slave", cfg, SiteLimits.from_config(cfg), "sim", 10, "free")
+    fam_s.warm_up = lambda: time.sleep(1.0)
+    fam_s.build()
+    fam_m = B._family("master", cfg, SiteLimits.from_config(cfg), "sim", 10, "free")
+    ctl, device = fam_m.build()
+    th = threading.Thread(target=B._warm_up_announced, args=(sock_s, fam_s))
+    t0 = time.monotonic()
+    th.start()
+    try:
+        with pytest.raises(UwteleopError, match=r"no answer from a ready slave at .* within --wait 0.3 s"):
+            B._wait_for_slave(sock_m, peer, ctl._link, fam_m.master_hello(device), 0.3, B._Signals(), fam_m)
+        took = time.monotonic() - t0
+    finally:
+        th.join()
+        sock_s.close()
+        sock_m.close()
+    assert 1.0 + 0.3 - B.ANNOUNCE_EVERY <= took < 1.0 + 0.3 + 2.0
+
+
 # ------------------------------------------------------------------------------------------------
 # resume = "auto"
 # ------------------------------------------------------------------------------------------------
@@ -465,3 +589,4 @@ def test_resume_keys_are_checked():
         SiteLimits(resume_max=0.0)
     with pytest.raises(ConfigError, match="channel.resume = 'x': must be one of latched, auto"):
         SiteLimits(resume="x")
+

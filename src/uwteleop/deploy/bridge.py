@@ -11,8 +11,11 @@ the master's hellos say which (their ``n`` and the n-DOF flag of :mod:`uwteleop.
 that gets a hello of another family answers with a hello of its own and stops, and each site says so in
 one line (``scenario family mismatch: ...``, exit code 2).
 
-Start-up: the slave binds and waits (``--wait`` s) for the master's hello (a message with sequence
-number 0); it then starts its loop and answers every period.  The master sends hellos every 10 ms
+Start-up: each site warms its compiled code up first (seconds; minutes on a cold compile cache), and
+meanwhile tells the peer it is there (:class:`_Announcer`: the settings datagram), so that ``--wait``
+counts only silence: a peer still warming up is waited for.  The slave binds and waits (``--wait`` s)
+for the master's hello (a message with sequence number 0); it then starts its loop and answers every
+period.  The master sends hellos every 10 ms
 until the slave's first message *without* the fault flag, then starts its loop.  Each loop period:
 wait for the deadline (sleep, then spin the last ``--spin`` us), drain the socket into the controller
 (``receive``; at most :data:`RECV_MAX` datagrams), read the device, ``update``, write the command,
@@ -72,6 +75,7 @@ from .site import YM_F_S, YS_V_M, YS_X_M, YS_XM_NEW, MasterController, SlaveCont
 __all__ = ["add_subcommand", "parse_address", "run_master", "run_slave"]
 
 HELLO_INTERVAL = 0.01         # s between the master's start-up hellos
+ANNOUNCE_EVERY = 0.25         # s between a warming site's settings datagrams (_Announcer)
 # the settings both sites must agree on, beside sim.T, the family and n (_Family.settings)
 AGREED_CHANNEL = ("passivity", "b_wave", "wave_filter", "tdpa_v_floor", "tdpa_b_max", "tdpa_drift_gain",
                   "a_filter", "rate", "jitter_buffer", "mmt_memory", "mmt_f_contact", "mmt_settle",
@@ -555,6 +559,81 @@ def _answer_mismatch(sock, fam: _Family, data, addr) -> str | None:
     return peer
 
 
+def _settings_error(fam: _Family, theirs: dict, peer: str, addr) -> UwteleopError | None:
+    """The start-up's error for a peer's settings ``theirs``, or None if they agree: another family or
+    number of joints is named as such (``scenario family mismatch``), any other key by
+    :func:`~.session.settings_mismatch`."""
+    if theirs.get("family") in ("1dof", "ndof") and isinstance(theirs.get("n"), int) and \
+            (theirs["family"] != ("ndof" if fam.ndof else "1dof") or theirs["n"] != fam.n):
+        return fam.mismatch_error(_family_text(theirs["n"], theirs["family"] == "ndof"), addr)
+    line = settings_mismatch(fam.settings(), theirs, f"this {fam.site}", f"the {peer} at {addr[0]}:{addr[1]}")
+    return UwteleopError(line) if line is not None else None
+
+
+class _Announcer:
+    """While a site warms its compiled code up (minutes on a cold cache), a thread that tells the peer
+    it is there: the master sends its settings to the slave every :data:`ANNOUNCE_EVERY` s, the slave
+    answers each master's settings with its own.  Each waiting site counts a peer's settings (that agree)
+    as an answer (:func:`_wait_for_hello`, :func:`_wait_for_slave`: ``--wait`` is the silence allowed,
+    not the warm-up's time), so that two sites started together on a cold cache find each other
+    however long either compiles.  Settings that differ are found here too, before the warm-up ends:
+    leaving the ``with`` block raises the mismatch (one line naming the keys or the family).  Only
+    settings datagrams are sent; every datagram read here is one of the peer's start-up messages, which
+    it repeats."""
+
+    def __init__(self, sock, fam: _Family, peer=None):
+        self.sock, self.fam, self.peer = sock, fam, peer
+        self.message = fam.settings_message()
+        self.mismatch: UwteleopError | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"uwteleop-{fam.site}-announcer", daemon=True)
+
+    def __enter__(self) -> _Announcer:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        if exc[0] is None and self.mismatch is not None:
+            raise self.mismatch
+
+    def _run(self) -> None:
+        answered: dict = {}                  # address -> when this slave last answered it
+        next_send = 0.0
+        while not self._stop.wait(0.005):
+            now = time.monotonic()
+            try:
+                if self.peer is not None and now >= next_send:
+                    self.sock.send(self.message)
+                    next_send = now + ANNOUNCE_EVERY
+                while True:
+                    data, addr = self.sock.recvfrom(MAX_DATAGRAM)
+                    self._heard(data, addr, now, answered)
+            except (BlockingIOError, ConnectionRefusedError):
+                continue                     # nothing (more) to read; no peer bound there yet
+            except OSError:
+                return                       # the socket is closed: the site is ending
+
+    def _heard(self, data, addr, now: float, answered: dict) -> None:
+        theirs = parse_settings(data, self.fam.key)
+        if theirs is None:
+            return
+        error = _settings_error(self.fam, theirs, "slave" if self.peer is not None else "master", addr)
+        if error is not None and self.mismatch is None:
+            self.mismatch = error
+        if self.peer is None and now - answered.get(addr, -math.inf) >= ANNOUNCE_EVERY:
+            _remember(answered, addr, now)
+            with contextlib.suppress(OSError):
+                self.sock.sendto(self.message, addr)
+
+
+def _warm_up_announced(sock, fam: _Family, peer=None) -> None:
+    """``fam.warm_up()`` with the :class:`_Announcer` telling the peer this site is there."""
+    with _Announcer(sock, fam, peer):
+        fam.warm_up()
+
+
 def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None = None):
     """Slave start-up: (address, message) of the first valid master message within ``wait`` s (of this
     slave's family: else each site says so, see :func:`_answer_mismatch`; authentic with a key: the
@@ -575,12 +654,12 @@ def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None 
                 raise fam.mismatch_error(peer, addr)
             theirs = parse_settings(data, link.key)
             if theirs is not None:
-                line = settings_mismatch(fam.settings(), theirs, "this slave", f"the master at {addr[0]}:"
-                                                                                 f"{addr[1]}")
-                if line is not None:
+                error = _settings_error(fam, theirs, "master", addr)
+                if error is not None:
                     _answer_settings(sock, fam, addr)
-                    raise UwteleopError(line)
+                    raise error
                 agreed = True
+                deadline = time.monotonic() + wait        # a master that is there (still warming up)
                 if hello is not None:
                     return hello
                 continue
@@ -607,22 +686,27 @@ def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
     refused = -math.inf             # when a hello was last refused (no socket bound there)
     deadline = time.monotonic() + wait
     next_hello = 0.0
+    draining = False                # after a refusal: read what is queued before the next hello
     where = f"{peer[0]}:{peer[1]}"
     while time.monotonic() < deadline and not sig.stop:
         now = time.monotonic()
         try:
-            if now >= next_hello:
+            if now >= next_hello and not draining:
                 sock.send(hello)
                 if settings is not None:
                     sock.send(settings)
                 next_hello = now + HELLO_INTERVAL
             data = sock.recv(MAX_DATAGRAM)
         except BlockingIOError:
+            draining = False
             time.sleep(0.001)
             continue
         except ConnectionRefusedError:
+            # the port's "unreachable" is reported once, before the datagrams queued: a slave that
+            # answered and stopped (settings it refuses) left its answer there; each new hello would
+            # bring a new refusal ahead of it
             refused = time.monotonic()
-            time.sleep(0.01)
+            draining = True
             continue
         except OSError as exc:
             raise UwteleopError(f"cannot reach the slave at {where}: {exc.strerror or exc}") from None
@@ -632,9 +716,10 @@ def _wait_for_slave(sock, peer, link, hello: bytes, wait: float, sig: _Signals,
                 raise fam.mismatch_error(other, peer)
             theirs = parse_settings(data, link.key)
             if theirs is not None:
-                line = settings_mismatch(fam.settings(), theirs, "this master", f"the slave at {where}")
-                if line is not None:
-                    raise UwteleopError(line)
+                error = _settings_error(fam, theirs, "slave", peer)
+                if error is not None:
+                    raise error
+                deadline = time.monotonic() + wait        # a slave that is there (still warming up)
                 continue
         if link.valid(data):
             flags, seq = link.inc.decode(data)[:2]
@@ -1043,7 +1128,9 @@ def run_slave(args) -> int:
     stream = None
     try:
         ctl, plant = fam.build()
-        fam.warm_up()
+        _say("slave", f"warming up on {listen[0]}:{listen[1]} (a cold compile cache takes minutes; a "
+                      "master's settings are answered meanwhile)")
+        _warm_up_announced(sock, fam)
         _say("slave", f"listening on {listen[0]}:{listen[1]}, pid {os.getpid()} ({fam.text})")
         peer, hello = _wait_for_hello(sock, ctl._link, args.wait, sig, fam)
         ctl.receive(hello)                # the master's session, adopted: the replies echo it
@@ -1085,7 +1172,7 @@ def run_master(args) -> int:
     stream = None
     try:
         ctl, device = fam.build()
-        fam.warm_up()
+        _warm_up_announced(sock, fam, peer)
         hello = fam.master_hello(device)
         _say("master", f"waiting for a ready slave at {peer[0]}:{peer[1]}, pid {os.getpid()} ({fam.text})")
         first = _wait_for_slave(sock, peer, ctl._link, hello, args.wait, sig, fam)
@@ -1146,7 +1233,8 @@ def add_subcommand(sub) -> None:
         _add_config_args(q)
         q.add_argument("--duration", type=float, default=5.0, metavar="S", help="run length [s] (default 5)")
         q.add_argument("--wait", type=float, default=10.0, metavar="S",
-                       help="start-up: wait this long for the peer [s] (default 10)")
+                       help="start-up: give up after this long without a word from the peer [s]; a "
+                            "peer still warming up its compiled code says it is there (default 10)")
         q.add_argument("--out", metavar="DIR", help="write trajectory.csv and metrics.json here")
         q.add_argument("--force", action="store_true", help="write into a folder that holds an earlier run")
         q.add_argument("--f-max", type=float, default=None, metavar="N",
