@@ -308,7 +308,14 @@ def test_authenticated_sites_over_loopback_ride_through_forgeries_and_a_reset_of
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
     ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
     assert ss["authenticated"] and ms["authenticated"]
-    assert ss["faults"] == [] and ms["faults"] == [], (ss["faults"], ms["faults"])
+    # no fault, but the one a site that ran longer has when its peer's run ended: on a loaded machine
+    # a site that missed more deadlines runs its 6000 periods later (seen in CI: the slave's "link
+    # lost" at t = 9.78 s, 1 s after the master's last message)
+    ends = {"s": TB.read_csv(tmp_path / "m" / "trajectory.csv")["t"][-1],
+            "m": TB.read_csv(tmp_path / "s" / "trajectory.csv")["t"][-1]}
+    for site, metrics in (("s", ss), ("m", ms)):
+        during = [e for e in metrics["faults"] if e["t"] < ends[site] + 0.9]
+        assert during == [], (site, metrics["faults"], ends[site])
     assert ss["rejected_by_reason"]["not authenticated"] > 100
     assert ss["rejected_by_reason"]["wrong authentication tag"] > 100
     traj = TB.read_csv(tmp_path / "s" / "trajectory.csv")
@@ -590,3 +597,109 @@ def test_resume_keys_are_checked():
     with pytest.raises(ConfigError, match="channel.resume = 'x': must be one of latched, auto"):
         SiteLimits(resume="x")
 
+
+class _Proxy:
+    """A UDP relay between a master and a slave on loopback (the master connects to :attr:`port`), that
+    drops every datagram in both directions while :attr:`cut` is set: a tether unplugged for a while."""
+
+    def __init__(self, slave_port: int):
+        import socket
+        import threading
+
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.front.settimeout(0.001)
+        self.port = self.front.getsockname()[1]
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.connect(("127.0.0.1", slave_port))
+        self.back.settimeout(0.001)
+        self.cut = threading.Event()
+        self.dropped = 0
+        self._stop = threading.Event()
+        self._master = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            for sock, forward in ((self.front, self._to_slave), (self.back, self._to_master)):
+                try:
+                    data, addr = sock.recvfrom(4096)
+                except (TimeoutError, BlockingIOError, ConnectionRefusedError):
+                    continue
+                if self.cut.is_set():
+                    self.dropped += 1
+                    continue
+                forward(data, addr)
+
+    def _to_slave(self, data, addr) -> None:
+        self._master = addr
+        self.back.send(data)
+
+    def _to_master(self, data, addr) -> None:
+        if self._master is not None:
+            self.front.sendto(data, self._master)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.front.close()
+        self.back.close()
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+@pytest.mark.timeout(420)
+def test_a_150_ms_tether_outage_between_two_processes_rides_through_with_resume_auto(tmp_path):
+    """Issue 21 over the bridge: ``serve`` master and slave with ``channel.resume = auto``, a relay
+    between them that drops everything both ways for 150 ms at ~3 s of a 6 s contact run: both
+    watchdogs (0.1 s) fire, both sites resume by themselves (each counts one resumption), no command saturates
+    beyond the safe ramp, and the fault code is back to 0 within 200 ms of the link's return."""
+    import json
+    import time
+
+    TB = _bridge()
+    port = TB.free_port()
+    proxy = _Proxy(port)
+    procs = TB.Processes(tmp_path)
+    common = ["--scenario", "contact", "--duration", "6", "--wait", "120", "--timeout", "0.1",
+              "--set", "channel.resume=auto"]
+    try:
+        slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
+                            *common)
+        master = procs.start("master", "master", "--connect", f"127.0.0.1:{proxy.port}", "--out",
+                             str(tmp_path / "m"), *common)
+        deadline = time.monotonic() + 200
+        while "running" not in procs.stderr("slave") or "running" not in procs.stderr("master"):
+            assert time.monotonic() < deadline and slave.poll() is None and master.poll() is None, \
+                procs.stderr("slave") + procs.stderr("master")
+            time.sleep(0.02)
+        time.sleep(3.0)
+        proxy.cut.set()
+        time.sleep(0.15)
+        proxy.cut.clear()
+        assert master.wait(timeout=120) == 0, procs.stderr("master")
+        assert slave.wait(timeout=60) == 0, procs.stderr("slave")
+    finally:
+        proxy.close()
+        procs.stop_all()
+    assert proxy.dropped > 100                     # ~150 each way at 1 kHz
+    ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
+    ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
+    assert ss["messages"]["resumed"] >= 1 and ms["messages"]["resumed"] >= 1, (ss["messages"], ms["messages"])
+    assert ss["fault"] is None and ms["fault"] is None, (ss["fault"], ms["fault"])
+    causes = [e["fault"] for e in ss["faults"] + ms["faults"] if e["fault"] is not None]
+    assert causes and all(c.startswith(("link lost", "peer fault")) for c in causes), causes
+    for site, limit in (("s", 1000.0), ("m", None)):
+        traj = TB.read_csv(tmp_path / site / "trajectory.csv")
+        bad = traj["fault"] != 0
+        assert bad.any()                           # the watchdog fired
+        runs = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
+        longest = max((runs[1::2] - runs[::2]) * 1e-3) if runs.size else 0.0
+        # the outage (0.15 s) + the watchdog's 0.1 s are not in the fault state; the fault lasts from
+        # the watchdog's firing to the first clean message of the new session: at most the outage's
+        # rest + 0.2 s (a loaded machine's late periods included)
+        assert longest <= 0.15 + 0.2, (site, longest)
+        if limit is not None:
+            sat = np.abs(traj["tau_s"]) >= limit
+            assert longest_run(sat) <= 50, longest_run(sat)
