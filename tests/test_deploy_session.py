@@ -438,8 +438,7 @@ def _warming_pair(slow_master: float, slow_slave: float, wait: float, slave_set=
         try:
             c = cfg.with_overrides(slave_set) if slave_set else cfg
             fam = family("slave", c, slow_slave)
-            ctl, plant = fam.build()
-            B._warm_up_announced(sock_s, fam)
+            ctl, plant = B._build_announced(sock_s, fam)
             addr, hello = B._wait_for_hello(sock_s, ctl._link, wait, B._Signals(), fam)
             ctl.receive(hello)
             ctl.activate()
@@ -455,8 +454,7 @@ def _warming_pair(slow_master: float, slow_slave: float, wait: float, slave_set=
         t0 = time.monotonic()
         try:
             fam = family("master", cfg, slow_master)
-            ctl, device = fam.build()
-            B._warm_up_announced(sock_m, fam, peer)
+            ctl, device = B._build_announced(sock_m, fam, peer)
             out["master"] = B._wait_for_slave(sock_m, peer, ctl._link, fam.master_hello(device), wait,
                                               B._Signals(), fam)
         except Exception as exc:             # noqa: BLE001
@@ -518,10 +516,9 @@ def test_a_peer_that_goes_silent_is_given_up_on_after_wait():
     sock_m = B._open_socket(connect=peer)
     fam_s = B._family("slave", cfg, SiteLimits.from_config(cfg), "sim", 10, "free")
     fam_s.warm_up = lambda: time.sleep(1.0)
-    fam_s.build()
     fam_m = B._family("master", cfg, SiteLimits.from_config(cfg), "sim", 10, "free")
     ctl, device = fam_m.build()
-    th = threading.Thread(target=B._warm_up_announced, args=(sock_s, fam_s))
+    th = threading.Thread(target=B._build_announced, args=(sock_s, fam_s))
     t0 = time.monotonic()
     th.start()
     try:

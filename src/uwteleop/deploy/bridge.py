@@ -571,7 +571,7 @@ def _settings_error(fam: _Family, theirs: dict, peer: str, addr) -> UwteleopErro
 
 
 class _Announcer:
-    """While a site warms its compiled code up (minutes on a cold cache), a thread that tells the peer
+    """While a site builds and warms its compiled code up (minutes on a cold cache), a thread that tells the peer
     it is there: the master sends its settings to the slave every :data:`ANNOUNCE_EVERY` s, the slave
     answers each master's settings with its own.  Each waiting site counts a peer's settings (that agree)
     as an answer (:func:`_wait_for_hello`, :func:`_wait_for_slave`: ``--wait`` is the silence allowed,
@@ -628,10 +628,13 @@ class _Announcer:
                 self.sock.sendto(self.message, addr)
 
 
-def _warm_up_announced(sock, fam: _Family, peer=None) -> None:
-    """``fam.warm_up()`` with the :class:`_Announcer` telling the peer this site is there."""
+def _build_announced(sock, fam: _Family, peer=None):
+    """``fam.build()`` and ``fam.warm_up()`` (both compile: minutes on a cold cache) with the
+    :class:`_Announcer` telling the peer this site is there; returns what ``build`` returns."""
     with _Announcer(sock, fam, peer):
+        built = fam.build()
         fam.warm_up()
+    return built
 
 
 def _wait_for_hello(sock, link, wait: float, sig: _Signals, fam: _Family | None = None):
@@ -1127,10 +1130,9 @@ def run_slave(args) -> int:
     sig.install()
     stream = None
     try:
-        ctl, plant = fam.build()
         _say("slave", f"warming up on {listen[0]}:{listen[1]} (a cold compile cache takes minutes; a "
                       "master's settings are answered meanwhile)")
-        _warm_up_announced(sock, fam)
+        ctl, plant = _build_announced(sock, fam)
         _say("slave", f"listening on {listen[0]}:{listen[1]}, pid {os.getpid()} ({fam.text})")
         peer, hello = _wait_for_hello(sock, ctl._link, args.wait, sig, fam)
         ctl.receive(hello)                # the master's session, adopted: the replies echo it
@@ -1171,8 +1173,7 @@ def run_master(args) -> int:
     sig.install()
     stream = None
     try:
-        ctl, device = fam.build()
-        _warm_up_announced(sock, fam, peer)
+        ctl, device = _build_announced(sock, fam, peer)
         hello = fam.master_hello(device)
         _say("master", f"waiting for a ready slave at {peer[0]}:{peer[1]}, pid {os.getpid()} ({fam.text})")
         first = _wait_for_slave(sock, peer, ctl._link, hello, args.wait, sig, fam)
