@@ -171,6 +171,29 @@ def test_presets_fill_the_link_and_show_every_value():
     assert Config.from_dict(cfg.to_dict()) == cfg
 
 
+def test_a_new_range_on_an_acoustic_link_moves_its_delays():
+    """The acoustic preset's delay is range / sound_speed: a later range (a scenario's --set, a
+    study's grid over channel.range beside channel.loss) moves both delays with it; it kept 0.67 s
+    (a study over range gave one result per range, the same). Delays given with it win."""
+    from uwteleop.config.resolve import resolve_scenario
+
+    cfg = resolve_scenario("contact-acoustic", None, ["channel.range=100"]).config
+    assert cfg.channel.delay_fwd == cfg.channel.delay_bwd == 100.0 / 1500.0
+    base = Config().with_overrides({"channel.preset": "acoustic"})
+    assert base.channel.delay_fwd == 1000.0 / 1500.0
+    swept = base.with_overrides({"channel.range": 300.0, "channel.loss": 0.2, "channel.passivity": "mmt"})
+    assert swept.channel.delay_fwd == swept.channel.delay_bwd == 300.0 / 1500.0
+    assert swept.channel.loss == 0.2 and swept.channel.preset == "custom"
+    faster = base.with_overrides({"channel.sound_speed": 1000.0})
+    assert faster.channel.delay_fwd == 1.0
+    given = base.with_overrides({"channel.range": 300.0, "channel.delay_fwd": 0.05})
+    assert given.channel.delay_fwd == 0.05 and given.channel.delay_bwd == 0.2
+    # on a link that is not acoustic the range means nothing and moves nothing
+    assert Config().with_overrides({"channel.range": 300.0}).channel.delay_fwd == 0.0
+    tether = Config().with_overrides({"channel.preset": "tether"}).with_overrides({"channel.range": 300.0})
+    assert tether.channel.delay_fwd == 0.005
+
+
 @pytest.mark.parametrize(("key", "value", "words"), [
     ("channel.delay_fwd", -0.01, ">= 0.0"),
     ("channel.delay_bwd", 1e9, "<= 60.0"),

@@ -258,6 +258,14 @@ def test_run_configs_equal_with_overrides():
     for row in rows:
         plain = {k: _python(v) for k, v in row.items()}
         assert _config_for(base, row) == base.with_overrides(_overrides(base, plain))
+    # the channel's shorthands too: a study over the acoustic range moves the delays (it did not:
+    # every range of examples/study-link-map.toml gave one and the same run)
+    acoustic = base.with_overrides({"channel.preset": "acoustic"})
+    for row in ({"channel.range": 100.0}, {"channel.range": 300.0, "channel.loss": 0.3},
+                {"channel.sound_speed": 1000.0, "channel.passivity": "mmt"}, {"channel.delay_fwd": 0.2}):
+        cfg = _config_for(acoustic, row)
+        assert cfg == acoustic.with_overrides(row)
+    assert _config_for(acoustic, {"channel.range": 300.0}).channel.delay_bwd == 0.2
     with pytest.raises(uwteleop.ConfigError, match="asmc.K_d"):
         _config_for(base, {"asmc.K_d": -3.0})
     with pytest.raises(uwteleop.ConfigError, match="dob.tau_c"):

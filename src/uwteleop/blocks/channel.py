@@ -152,13 +152,24 @@ class ChannelParams(Section):
                 f"least loss / (1 - loss) = {self.loss / (1.0 - self.loss):.4g} long on average")
 
     @classmethod
-    def expand(cls, keys: dict) -> dict:
-        """The keys of a ``[channel]`` table with its preset's values filled in where not given."""
+    def expand(cls, keys: dict, current: dict | None = None) -> dict:
+        """The keys of a ``[channel]`` table with its preset's values filled in where not given.
+        On a configuration whose preset is "acoustic" (``current``), a new ``range`` or
+        ``sound_speed`` moves both delays with it (range / sound_speed) unless the delays are given
+        too: ``contact-acoustic --set channel.range=100`` is the link at 100 m (it kept 0.67 s), and a
+        study over ``channel.range`` sweeps the delay."""
         keys = dict(keys)
         preset = keys.get("preset")
         if preset is None:
             if any(k in keys for k in cls.LINK_KEYS):
                 keys["preset"] = "custom"
+            if current is not None and current.get("preset") == "acoustic" and \
+                    ("range" in keys or "sound_speed" in keys):
+                rng = keys.get("range", current.get("range"))
+                c = keys.get("sound_speed", current.get("sound_speed"))
+                if isinstance(rng, (int, float)) and isinstance(c, (int, float)) and c > 0:
+                    keys.setdefault("delay_fwd", rng / c)
+                    keys.setdefault("delay_bwd", rng / c)
             return keys
         if preset in PRESETS:
             values = dict(PRESETS[preset])

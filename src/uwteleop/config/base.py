@@ -200,7 +200,7 @@ class ConfigBase:
         self._check_tables(d)
         full = self.to_dict()
         for name, keys in d.items():
-            full[name].update(self.SECTIONS[name].expand(keys))
+            full[name].update(self.SECTIONS[name].expand(keys, full[name]))
         return type(self).from_dict(full)
 
     def with_overrides(self, overrides: dict[str, Any]):

@@ -148,9 +148,10 @@ class Section:
             object.__setattr__(self, f.name, _coerce(key, getattr(self, f.name), f))
 
     @classmethod
-    def expand(cls, keys: dict) -> dict:
+    def expand(cls, keys: dict, current: dict | None = None) -> dict:
         """The keys of this section's table as a user gave them, completed where the section has a
-        shorthand (a preset; ``uwteleop.blocks.channel``).  Default: as given."""
+        shorthand (a preset; ``uwteleop.blocks.channel``), given the section's ``current`` values that
+        they replace (None: the defaults).  Default: as given."""
         return keys
 
     @classmethod

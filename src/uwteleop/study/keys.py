@@ -106,10 +106,16 @@ def config_for(base: Config, row: Mapping[str, Any]) -> Config:
             arr[comp] = value
             value = arr
         fields[name] = value
+    sections = {}
+    for s, f in by_section.items():
+        current = getattr(base, s)
+        # the section's shorthands as with_overrides applies them (a new range on an acoustic link
+        # moves its delays: blocks.channel.ChannelParams.expand)
+        f = type(current).expand(f, {fd.name: getattr(current, fd.name) for fd in dataclasses.fields(current)})
+        sections[s] = (current, f)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the boundary-layer warning: the study reports chattering
-        return dataclasses.replace(base, **{s: dataclasses.replace(getattr(base, s), **f)
-                                            for s, f in by_section.items()})
+        return dataclasses.replace(base, **{s: dataclasses.replace(c, **f) for s, (c, f) in sections.items()})
 
 
 def check_values(base: Config, key: str, values: Sequence) -> None:
