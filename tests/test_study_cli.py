@@ -53,7 +53,7 @@ def test_sweep_command_writes_dataset_table_and_figures(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["sweep", str(f), "--out", str(out), "--quiet"]) == 0
     for name in ("study.nc", "runs.csv", "summary.md", "histograms.png", "metric_vs_asmc.K_d.png",
-                 "metric_vs_asmc.eps.png", "stability_map.png"):
+                 "metric_vs_asmc.eps.png", "stability_map.png", "verdict_map.png"):
         assert (out / name).stat().st_size > 0, name
     ds = load_study(out)
     assert ds.sizes["run"] == 4 and list(ds.logged_run.values) == [0]
@@ -117,3 +117,31 @@ def test_failed_chunk_exits_1_and_keeps_the_finished_runs(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "chunk 3" in err and "sim.T=[0.0025]" in err
     assert load_study(out / "partial.nc").sizes["run"] == 3
+
+
+def test_a_three_key_sweep_gets_a_verdict_map_with_one_panel_per_value_of_its_first_key():
+    """Each panel's cells are the runs' verdicts at their grid places (the image's array is the
+    Dataset's verdict, reshaped in the sweep's order: first key slowest), a diverged cell says so and
+    the others carry the two errors; one key, or a Monte Carlo, is refused in one line."""
+    import numpy as np
+
+    import uwteleop
+    from uwteleop.study.figures import verdict_map_figure
+
+    grid = {"asmc.K_d": [100.0, 6400.0], "channel.delay_fwd": [0.0, 0.02], "asmc.eps": [1e-3, 1e-2]}
+    ds = uwteleop.sweep("free", grid, overrides={"sim.t_final": 1.0, "sim.t_transient": 0.5})
+    fig, axes = verdict_map_figure(ds)
+    assert len(axes) == 2
+    verdict = ds["verdict"].values.reshape(2, 2, 2)
+    assert (verdict[1] == 2).all() and (verdict[0] != 2).all()       # K_d = 6400: beyond 2 m / T
+    for k, ax in enumerate(axes):
+        np.testing.assert_array_equal(np.asarray(ax.images[0].get_array()), verdict[k])
+        texts = [t.get_text() for t in ax.texts]
+        assert len(texts) == 4
+        assert all(t == "div" for t in texts) if k == 1 else all(" / " in t for t in texts)
+        assert ax.get_title() == f"K_d = {grid['asmc.K_d'][k]:g}"
+    e = ds["rms_pos_error_steady"].values[0] * 1e3
+    assert axes[0].texts[0].get_text().split(" / ")[0] == (f"{e:.0f}" if e >= 10 else f"{e:.2g}")
+    with pytest.raises(uwteleop.ConfigError, match="two or three keys"):
+        verdict_map_figure(uwteleop.sweep("free", {"asmc.K_d": [100.0]},
+                                          overrides={"sim.t_final": 1.0, "sim.t_transient": 0.5}))

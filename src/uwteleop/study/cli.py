@@ -29,7 +29,8 @@ Keys need quotes when they hold a dot (``"asmc.K_d"``); an unquoted ``asmc.K_d``
 table and is read the same.  The output folder (``--out``, default ``studies/<file stem>``) gets
 ``study.nc`` (the Dataset), ``runs.csv`` (one row per run), ``study.json`` (the manifest),
 ``chunks/`` (for ``--resume``) and the figures: ``histograms.png``, ``metric_vs_<key>.png`` per
-swept or drawn key, ``stability_map.png`` for a two-key sweep.
+swept or drawn key, ``stability_map.png`` for a two-key sweep, ``verdict_map.png`` for a two- or three-key
+sweep.
 """
 
 from __future__ import annotations

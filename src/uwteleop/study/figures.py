@@ -1,5 +1,6 @@
 """Summary figures of a study (``matplotlib.figure.Figure``, Agg; no pyplot state): histograms of the
-metrics, metrics against each swept or drawn key, and a two-key sweep's stability map."""
+metrics, metrics against each swept or drawn key, a two-key sweep's stability map and a two- or
+three-key sweep's verdict map."""
 
 from __future__ import annotations
 
@@ -214,6 +215,71 @@ def stability_map_figure(ds):
     return fig, ax
 
 
+VERDICT_COLOURS = ("#4daf4a", "#ff9f1c", "#d62728")      # stable, unstable, diverged (verdict 0, 1, 2)
+
+
+def _tick(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def verdict_map_figure(ds, metrics: tuple[str, ...] = ("rms_pos_error_steady", "rms_force_error_steady")):
+    """For a sweep over two or three keys: each grid cell's stability verdict (``verdict``: green
+    stable, orange unstable -- a growing or sustained oscillation --, red diverged) annotated with the
+    transparency numbers ``metrics`` (by default the RMS position error x_s - x_m [mm] over the RMS
+    force error f_h - f_s [N], after the transient: a layer that keeps the loop stable by dissipating
+    shows a small force error and a large position error), one panel per value of the first key when
+    there are three (a passivity layer per panel, say)."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+
+    keys = json.loads(ds.attrs["parameters"])
+    if ds.attrs.get("kind") != "sweep" or len(keys) not in (2, 3):
+        raise ConfigError("a verdict map needs a sweep over two or three keys")
+    missing = [v for v in ("verdict", *metrics) if v not in ds]
+    if missing:
+        raise ConfigError(f"a verdict map needs the study's {', '.join(map(repr, missing))} variables")
+    panel_key = keys[0] if len(keys) == 3 else None
+    ky, kx = keys[-2], keys[-1]
+    values = {k: list(dict.fromkeys(ds[k].values.tolist())) for k in keys}
+    panels = values[panel_key] if panel_key else [None]
+    xv, yv = values[kx], values[ky]
+    scales, shown = [], []
+    for m in metrics:
+        unit = unit_of(ds, m)
+        scales.append(1e3 if unit == "m" else 1.0)
+        shown.append(f"{m} [{'mm' if unit == 'm' else unit}]")
+    fig = Figure(figsize=(0.6 + len(panels) * (0.75 + 0.8 * len(xv)), 1.7 + 0.5 * len(yv)),
+                 layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True, squeeze=False)[0])
+    cmap = ListedColormap(VERDICT_COLOURS)
+    for ax, pv in zip(axes, panels, strict=True):
+        grid = np.full((len(yv), len(xv)), np.nan)
+        val = np.full((len(metrics), len(yv), len(xv)), np.nan)
+        for r in range(ds.sizes["run"]):
+            if panel_key is not None and ds[panel_key].values[r].item() != pv:
+                continue
+            i, j = yv.index(ds[ky].values[r].item()), xv.index(ds[kx].values[r].item())
+            grid[i, j] = ds["verdict"].values[r]
+            for m, (name, sc) in enumerate(zip(metrics, scales, strict=True)):
+                val[m, i, j] = ds[name].values[r] * sc
+        ax.imshow(grid, cmap=cmap, vmin=-0.5, vmax=2.5, origin="lower", aspect="auto")
+        for i in range(len(yv)):
+            for j in range(len(xv)):
+                txt = "div" if grid[i, j] == 2 else " / ".join(
+                    "-" if not np.isfinite(v) else f"{v:.0f}" if abs(v) >= 10 else f"{v:.2g}"
+                    for v in val[:, i, j])
+                ax.text(j, i, txt, ha="center", va="center", fontsize=6)
+        ax.set_xticks(range(len(xv)), [_tick(v) for v in xv], rotation=45)
+        ax.set_yticks(range(len(yv)), [_tick(v) for v in yv])
+        ax.set_xlabel(label(ds, kx))
+        if panel_key is not None:
+            ax.set_title(f"{panel_key.split('.')[-1]} = {_tick(pv)}", fontsize=9)
+    axes[0].set_ylabel(label(ds, ky))
+    fig.suptitle("green stable, orange unstable (oscillates), red diverged; in each cell: "
+                 + " / ".join(shown), fontsize=8)
+    return fig, axes
+
+
 def write_figures(ds, out: Path) -> list[str]:
     """Write the summary figures of a study into ``out``; returns the file names."""
     names = []
@@ -227,8 +293,14 @@ def write_figures(ds, out: Path) -> list[str]:
         fname = "metric_vs_" + "".join(c if c.isalnum() or c in "._-" else "_" for c in key) + ".png"
         save_figure(out / fname, fig)
         names.append(fname)
-    if ds.attrs.get("kind") == "sweep" and len(json.loads(ds.attrs["parameters"])) == 2:
+    n_keys = len(json.loads(ds.attrs["parameters"])) if ds.attrs.get("kind") == "sweep" else 0
+    if n_keys == 2:
         fig, _ = stability_map_figure(ds)
         save_figure(out / "stability_map.png", fig)
         names.append("stability_map.png")
+    if n_keys in (2, 3) and all(v in ds for v in ("verdict", "rms_pos_error_steady",
+                                                  "rms_force_error_steady")):
+        fig, _ = verdict_map_figure(ds)
+        save_figure(out / "verdict_map.png", fig)
+        names.append("verdict_map.png")
     return names
