@@ -250,6 +250,24 @@ def _bridge():
     return TB
 
 
+def _start_running(procs, tmp_path, slave_port: int, master_port: int, common: list):
+    """``serve slave`` listening on ``slave_port`` and ``serve master`` connecting to ``master_port``
+    (the slave's, or a relay's), outputs in tmp_path/s and tmp_path/m; returns both processes once both
+    say they are running."""
+    import time
+
+    slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{slave_port}", "--out", str(tmp_path / "s"),
+                        *common)
+    master = procs.start("master", "master", "--connect", f"127.0.0.1:{master_port}", "--out",
+                         str(tmp_path / "m"), *common)
+    deadline = time.monotonic() + 200
+    while "running" not in procs.stderr("slave") or "running" not in procs.stderr("master"):
+        assert time.monotonic() < deadline and slave.poll() is None and master.poll() is None, \
+            procs.stderr("slave") + procs.stderr("master")
+        time.sleep(0.02)
+    return slave, master
+
+
 @pytest.mark.slow
 @pytest.mark.serial
 @pytest.mark.timeout(420)
@@ -285,15 +303,7 @@ def test_authenticated_sites_over_loopback_ride_through_forgeries_and_a_reset_of
     common = ["--scenario", "contact", "--duration", "6", "--wait", "120", "--timeout", "1.0",
               "--key", str(key_file)]
     try:
-        slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
-                            *common)
-        master = procs.start("master", "master", "--connect", f"127.0.0.1:{port}", "--out",
-                             str(tmp_path / "m"), *common)
-        deadline = time.monotonic() + 200
-        while "running" not in procs.stderr("slave") or "running" not in procs.stderr("master"):
-            assert time.monotonic() < deadline and slave.poll() is None and master.poll() is None, \
-                procs.stderr("slave") + procs.stderr("master")
-            time.sleep(0.02)
+        slave, master = _start_running(procs, tmp_path, port, port, common)
         th = threading.Thread(target=forge, daemon=True)
         th.start()
         time.sleep(3.0)
@@ -662,15 +672,7 @@ def test_a_150_ms_tether_outage_between_two_processes_rides_through_with_resume_
     common = ["--scenario", "contact", "--duration", "6", "--wait", "120", "--timeout", "0.1",
               "--set", "channel.resume=auto"]
     try:
-        slave = procs.start("slave", "slave", "--listen", f"127.0.0.1:{port}", "--out", str(tmp_path / "s"),
-                            *common)
-        master = procs.start("master", "master", "--connect", f"127.0.0.1:{proxy.port}", "--out",
-                             str(tmp_path / "m"), *common)
-        deadline = time.monotonic() + 200
-        while "running" not in procs.stderr("slave") or "running" not in procs.stderr("master"):
-            assert time.monotonic() < deadline and slave.poll() is None and master.poll() is None, \
-                procs.stderr("slave") + procs.stderr("master")
-            time.sleep(0.02)
+        slave, master = _start_running(procs, tmp_path, port, proxy.port, common)
         time.sleep(3.0)
         proxy.cut.set()
         time.sleep(0.15)
