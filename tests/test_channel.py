@@ -248,3 +248,98 @@ def test_ndof_arm_gets_the_channel_per_axis():
                                       "channel.tdpa_v_floor": 1e-12})
     assert tdpa.diverged is None
     assert tdpa["E_channel"].min() >= -1e-9
+
+
+# -- wave drift compensation and the smooth TDPA (issue 22; MODEL.md) ---------------------------------
+def _kc(**over):
+    """kc of a channel with the given keys at T."""
+    return C.pack_channel(Config().with_overrides({f"channel.{k}": v for k, v in over.items()}).channel, T)
+
+
+def test_wave_drift_correction_spends_only_the_forward_waves_energy():
+    """wave_drift_correct: u_s' = u_s + k_w (x_m_rx - x_ref) sqrt(b/2) when the budget allows it (the
+    reference velocity gains exactly k_w times the drift), clipped so that T/2 sum u_s'^2 never passes
+    the energy the master's wave carried; a correction that lowers |u_s| always passes."""
+    b, kw = 200.0, 5.0
+    kc = _kc(passivity="wave", b_wave=b, wave_drift_gain=kw)
+    r = math.sqrt(b / 2.0)
+    zc = C.channel_state0(0.0, 0.0)
+    zc[C.ZC_X_RX], zc[C.ZC_X_REF] = 0.01, 0.0                     # the reference 10 mm behind
+    zc[C.ZC_E_IN_M_RX] = 10.0                                      # ample budget
+    u = 1.0
+    u_c = C.wave_drift_correct(u, zc, kc)
+    assert u_c == pytest.approx(u + kw * 0.01 * r, rel=1e-15)
+    assert zc[C.ZC_PC_S] == pytest.approx(-kw * 0.01, rel=1e-12)  # xd_s' - xd_s = k_w drift
+    assert zc[C.ZC_E_OUT_S] == pytest.approx(0.5 * T * u_c**2, rel=1e-15)
+    # a thin budget: the wave delivered carries exactly what is left, not more
+    zc = C.channel_state0(0.0, 0.0)
+    zc[C.ZC_X_RX] = 0.05
+    zc[C.ZC_E_IN_M_RX] = 0.5 * T * 1.2**2
+    u_c = C.wave_drift_correct(1.0, zc, kc)
+    assert abs(u_c) <= 1.2 * (1 + 1e-15) and zc[C.ZC_E_OUT_S] <= zc[C.ZC_E_IN_M_RX] * (1 + 1e-15)
+    # the reference ahead of the master: the correction lowers |u_s| and needs no budget
+    zc = C.channel_state0(0.0, 0.0)
+    zc[C.ZC_X_RX], zc[C.ZC_X_REF] = 0.0, 0.01
+    zc[C.ZC_E_IN_M_RX] = 0.5 * T * 1.0                             # exactly u_s^2 T / 2
+    u_c = C.wave_drift_correct(1.0, zc, kc)
+    assert u_c == pytest.approx(1.0 - kw * 0.01 * r, rel=1e-15)
+
+
+def test_wave_drift_compensation_keeps_the_channel_passive_and_cuts_the_drift():
+    """Over the tether (contact, the paper's operator): E_channel = T/2 sum (u_m^2 - u_s'^2) +
+    T/2 sum (w_s^2 - w_m^2) with the backward line passive, so E_channel >= E_in_m - E_out_s (the
+    forward wave's energy sent minus what the slave took) >= 0 at every sample; the largest drift
+    between the received master position and the slave's reference falls from 76 mm to 25 mm
+    (measured; asserted: below half)."""
+    off = _sim("contact-tether", **{"channel.passivity": "wave"})
+    on = _sim("contact-tether", **{"channel.passivity": "wave", "channel.wave_drift_gain": 5.0})
+    tol = 1e-9 * max(1.0, float(np.abs(on["E_channel"]).max()))
+    budget = on["E_in_m"] - on["E_out_s"]
+    assert budget.min() >= -tol and on["E_in_m"][-1] > 1.0         # the budget is used, never overdrawn
+    assert np.all(on["E_channel"] >= budget - tol)
+    assert on["E_channel"].min() >= -tol
+    assert on.metrics["max_drift"] < 0.5 * off.metrics["max_drift"]
+    assert on.diverged is None
+
+
+def test_smooth_tdpa_fades_the_force_by_the_loan_it_has_drawn():
+    """master_pc with tdpa_reserve D: f' = f clip((B + D) / D, 0, 1) for the budget B = E_in_s_rx -
+    E_out_m, in either direction of motion, and the sample never draws more than B + D."""
+    D = 0.2
+    kc = _kc(passivity="tdpa", tdpa_reserve=D, tdpa_b_max=1e12, tdpa_v_floor=1e-12)
+    for B, scale in ((0.3, 1.0), (0.0, 1.0), (-0.05, 0.75), (-0.1, 0.5), (-0.25, 0.0)):
+        for v_m in (0.01, -1e-4):
+            zc = C.channel_state0(0.0, 0.0)
+            zc[C.ZC_E_IN_S_RX] = 1.0
+            zc[C.ZC_E_OUT_M] = 1.0 - B
+            f = C.master_pc(v_m, 100.0, zc, kc)
+            if v_m > 0.0:                                      # the hand pushes in: the fade alone
+                assert f == pytest.approx(100.0 * scale, rel=1e-12, abs=1e-12)
+            else:                                              # it draws: at most B + D
+                assert -f * v_m * T <= max(B + D, 0.0) + 1e-15
+                assert f <= 100.0 * scale + 1e-9
+    # off (D = 0) is the exact-budget switch of before
+    kc0 = _kc(passivity="tdpa", tdpa_b_max=1e12, tdpa_v_floor=1e-12)
+    zc = C.channel_state0(0.0, 0.0)
+    assert C.master_pc(0.01, 100.0, zc, kc0) == 100.0
+
+
+def test_smooth_tdpa_bounds_the_loan_and_smooths_the_master():
+    """Over the tether in contact: with the damping cap lifted, E_in_s - E_out_m >= -D and E_in_m -
+    E_out_s >= 0 at every sample, so E_channel >= -D (the loan's bound, MODEL.md); at the default cap
+    the master's command is smooth where the exact-budget switch slams it (RMS second difference of u_m
+    16.8 -> 0.61 N, largest step 141 -> 18 N, measured; asserted: below a fifth and a half)."""
+    D = 0.2
+    lifted = {"channel.tdpa_b_max": 1e12, "channel.tdpa_v_floor": 1e-12}
+    tr = _sim("contact-tether-tdpa", **{"channel.tdpa_reserve": D, **lifted})
+    tol = 1e-9 * max(1.0, float(np.abs(tr["E_in_m"]).max()))
+    assert (tr["E_in_s"] - tr["E_out_m"]).min() >= -D - tol
+    assert (tr["E_in_m"] - tr["E_out_s"]).min() >= -tol
+    assert tr["E_channel"].min() >= -D - tol
+    assert tr.metrics["passivity_active_fraction"] > 0.0
+    switch = _sim("contact-tether-tdpa")
+    smooth = _sim("contact-tether-tdpa", **{"channel.tdpa_reserve": D})
+    assert smooth.metrics["smoothness_u_m"] < 0.2 * switch.metrics["smoothness_u_m"]
+    assert smooth.metrics["max_step_u_m"] < 0.5 * switch.metrics["max_step_u_m"]
+    assert smooth.metrics["min_E_channel"] >= -D
+    assert smooth.diverged is None

@@ -213,6 +213,14 @@ BAD_VALUES = [
     ("channel.mmt_memory", "0", "must be > 0"), ("channel.mmt_f_max", "-5", "must be > 0"),
     ("channel.mmt_k_max", "nan", "finite"), ("channel.mmt_settle", "1e9", "must be <= 60"),
     ("channel.mmt_surface_rate", "0", "must be > 0"), ("channel.mmt_b_max", "-1", "must be >= 0"),
+    # wave drift compensation and the smooth TDPA (issue 22)
+    ("channel.wave_drift_gain", "-1", r"channel.wave_drift_gain = -1.0: must be >= 0"),
+    ("channel.wave_drift_gain", "nan", "channel.wave_drift_gain = nan: must be a finite number"),
+    ("channel.wave_drift_gain", "1e6", r"channel.wave_drift_gain = 1000000.0: must be <= 1000"),
+    ("channel.wave_drift_gain", "'fast'", "channel.wave_drift_gain.*must be a number"),
+    ("channel.tdpa_reserve", "-0.1", r"channel.tdpa_reserve = -0.1: must be >= 0"),
+    ("channel.tdpa_reserve", "inf", "channel.tdpa_reserve = inf: must be a finite number"),
+    ("channel.tdpa_reserve", "1e9", r"channel.tdpa_reserve = 1000000000.0: must be <= 1000"),
 ]
 for key, value, why in BAD_VALUES:
     CASES.append(Case(f"config-set-{key}={value}", ["config", "free", "--set", f"{key}={value}"],
@@ -221,6 +229,10 @@ for key, value, why in BAD_VALUES:
 NDOF_BAD_VALUES = [
     ("channel.passivity", "mmt", r"channel.passivity = 'mmt': model-mediated teleoperation is built for the "
                                  r"1-DOF system"),
+    ("channel.wave_drift_gain", "5", r"channel.wave_drift_gain = 5.0: built and tested for the 1-DOF system "
+                                     r"only"),
+    ("channel.tdpa_reserve", "0.2", r"channel.tdpa_reserve = 0.2: built and tested for the 1-DOF system "
+                                    r"only"),
     ("slave.tau_max", "0", "must be > 0"), ("master.f_max", "nan", "finite"),
     ("asmc.projection", "all", "must be one of"), ("asmc.scale_max", "0", "must be > 0"),
     ("sensors.encoder_slave", "-1", "must be >= 0"), ("sensors.velocity", "magic", "must be one of"),

@@ -67,7 +67,7 @@ from ._layout import fill_layout
 
 __all__ = ["ChannelParams", "PRESETS", "pack_channel", "channel_state0", "schedule", "link_samples",
            "link_delays", "ring_sizes", "has_schedule", "is_perfect_wire", "rx_index", "master_port",
-           "master_pc", "master_send", "slave_send",
+           "master_pc", "master_send", "slave_send", "wave_drift_correct",
            "slave_port", "account", "mmt_estimate", "mmt_render", "KC_NAMES", "ZC_NAMES", "N_FWD", "N_BWD",
            "MODES"]
 
@@ -115,6 +115,14 @@ class ChannelParams(Section):
     tdpa_v_floor: float = P(1.0e-3, "m/s", "velocity floor of the master's TDPA damper", gt=0.0)
     tdpa_b_max: float = P(2.0e4, "N s/m", "largest damping the master's TDPA may add", gt=0.0)
     tdpa_drift_gain: float = P(0.0, "1/s", "rate at which the slave's TDPA feeds its drift back", ge=0.0)
+    tdpa_reserve: float = P(0.0, "J", "smooth TDPA: the energy the master's passivity controller may lend "
+                            "the hand, the reflected force faded as the loan is drawn (0: the exact-budget "
+                            "switch; E_channel >= -tdpa_reserve; MODEL.md, ours)", ge=0.0, le=1.0e3,
+                            why="a loan of more than a kilojoule is no passivity layer")
+    wave_drift_gain: float = P(0.0, "1/s", "wave drift compensation: the rate at which the slave's received "
+                               "wave is corrected toward the received master position, within the energy "
+                               "the master's forward wave has carried (0: off; MODEL.md, ours)", ge=0.0,
+                               le=1.0e3, why="a correction faster than a millisecond is a position jump")
     timeout: float = P(0.1, "s", "a deployed site's watchdog: no valid message for this long -> fault",
                        gt=0.0, le=3600.0)
     resume: str = P("latched", "", "a deployed site after a lost link: latched (until reset) | auto (resumes "
@@ -189,11 +197,16 @@ B_MB, B_MK, B_MX = 0, 1, 2      # mmt: the backward packet carries the model (b_
 # MMT_RATE the master's surface rate [m/s], MMT_FMAX the slave's force limit [N], MMT_KMAX, MMT_BMAX
 # the model's bounds, MMT_NMIN the contact samples before a model is sent (passivity = "mmt",
 # :func:`mmt_estimate`, :func:`mmt_render`)
+# RESERVE the master TDPA's energy loan [J] (0: the exact-budget switch, :func:`master_pc`); KW the wave
+# drift compensation's gain [1/s] (0: off, :func:`wave_drift_correct`) and KEEP the samples of held wave
+# whose energy its correction leaves in the budget (NH + the jitter's cut: a late packet's wait)
 KC_NAMES = ("MODE", "T", "B", "WA", "AA", "LA", "NH", "V_FLOOR", "B_MAX", "NF", "NB", "KD", "WIRE",
-            "MMT_LAM", "MMT_FC", "MMT_RATE", "MMT_FMAX", "MMT_KMAX", "MMT_BMAX", "MMT_NMIN")
+            "MMT_LAM", "MMT_FC", "MMT_RATE", "MMT_FMAX", "MMT_KMAX", "MMT_BMAX", "MMT_NMIN", "RESERVE", "KW",
+            "KEEP")
 (KC_MODE, KC_T, KC_B, KC_WA, KC_AA, KC_LA, KC_NH, KC_V_FLOOR, KC_B_MAX, KC_NF, KC_NB, KC_KD,
- KC_WIRE, KC_MMT_LAM, KC_MMT_FC, KC_MMT_RATE, KC_MMT_FMAX, KC_MMT_KMAX, KC_MMT_BMAX, KC_MMT_NMIN) = range(20)
-N_KC = 20
+ KC_WIRE, KC_MMT_LAM, KC_MMT_FC, KC_MMT_RATE, KC_MMT_FMAX, KC_MMT_KMAX, KC_MMT_BMAX, KC_MMT_NMIN,
+ KC_RESERVE, KC_KW, KC_KEEP) = range(23)
+N_KC = 23
 
 # zc: the payloads each side holds and the send index they came from; the wave receivers' hold
 # counters, filter states and the slave's reference integrator; the senders' wave sums over the
@@ -287,7 +300,8 @@ def pack_channel(ch: ChannelParams, T: float) -> np.ndarray:
         B_MAX=ch.tdpa_b_max, NF=float(ls["n_fwd"]), NB=float(ls["n_bwd"]), KD=ch.tdpa_drift_gain,
         WIRE=float(is_perfect_wire(ch)), MMT_LAM=math.exp(-T / ch.mmt_memory), MMT_FC=ch.mmt_f_contact,
         MMT_RATE=ch.mmt_surface_rate, MMT_FMAX=ch.mmt_f_max, MMT_KMAX=ch.mmt_k_max, MMT_BMAX=ch.mmt_b_max,
-        MMT_NMIN=float(round(ch.mmt_settle / T))))
+        MMT_NMIN=float(round(ch.mmt_settle / T)), RESERVE=ch.tdpa_reserve, KW=ch.wave_drift_gain,
+        KEEP=float(ls["n_hold"] + ls["n_jit"])))
 
 
 def channel_state0(x_m0: float, v_m0: float) -> np.ndarray:
@@ -425,6 +439,10 @@ def master_port(k, j, x_m, v_m, a_m, zc, kc, ring_f, ring_b):
         s2b = math.sqrt(2.0 * b)
         f_rx = b * v_m - s2b * w                          # F_m = b v_m - sqrt(2b) w_m   (MODEL.md)
         u_m = s2b * v_m - w                               # u_m = sqrt(2b) v_m - w_m
+        if kc[KC_KW] > 0.0:
+            # drift compensation: the forward wave's energy T/2 sum u_m^2, sent cumulative in the
+            # packet's energy field (the slave's budget, :func:`wave_drift_correct`)
+            zc[ZC_E_IN_M] += 0.5 * kc[KC_T] * u_m * u_m
         zc[ZC_U_SUM] += u_m
         zc[ZC_U_N] += 1.0
         u_send = zc[ZC_U_SUM] / zc[ZC_U_N]                # the interval's mean wave (passive)
@@ -449,17 +467,25 @@ def master_pc(v_m, f_rx, zc, kc):
     T = kc[KC_T]
     f_s_rx = f_rx
     if kc[KC_MODE] == 2.0:
-        out = -f_rx * v_m * T                             # energy this sample would give the master
         budget = zc[ZC_E_IN_S_RX] - zc[ZC_E_OUT_M]
+        if kc[KC_RESERVE] > 0.0:
+            # smooth TDPA (ours, MODEL.md "TDPA without force steps"): the budget may be overdrawn by
+            # the loan D, and the reflected force is faded by the loan's remainder, in either direction
+            # of motion: f' = f clip((budget + D) / D, 0, 1), continuous in the budget (no switch on
+            # the sign of v_m); the exact-budget guard below then holds budget + D >= 0
+            budget += kc[KC_RESERVE]
+            f_s_rx = f_rx * min(max(budget / kc[KC_RESERVE], 0.0), 1.0)
+            zc[ZC_E_PC] += (f_s_rx - f_rx) * v_m * T
+        out = -f_s_rx * v_m * T                           # energy this sample would give the master
         if out > 0.0 and out > budget:
             # exact budget: f' v_m T = -budget (v_m != 0 here), a damper alpha = (f' - f) / v_m >= 0 ...
-            pc = -max(budget, 0.0) / (T * v_m) - f_rx
+            pc = -max(budget, 0.0) / (T * v_m) - f_s_rx
             # ... that the device can render: alpha <= b_max, with |v_m| floored (at a crawl the damper
             # may give at most b_max v_floor); a capped sample is not passive, and its pc_m shows it
             cap = kc[KC_B_MAX] * max(abs(v_m), kc[KC_V_FLOOR])
             if abs(pc) > cap:
                 pc = cap if pc > 0.0 else -cap
-            f_s_rx = f_rx + pc
+            f_s_rx = f_s_rx + pc
             zc[ZC_E_PC] += pc * v_m * T
         zc[ZC_PC_M] = f_s_rx - f_rx
         p = f_s_rx * v_m                                  # P_m, into the channel
@@ -492,9 +518,15 @@ def slave_port(k, j, f_s, zc, kc, ring_f, ring_b):
         if zc[ZC_U_HOLD] > 0.0:
             u = zc[ZC_U_RX]
             zc[ZC_U_HOLD] -= 1.0
+        elif kc[KC_KW] > 0.0:
+            # drift compensation: a missing wave is the held one, within the energy budget that
+            # wave_drift_correct enforces (a reconstruction bounded in energy, not a free hold)
+            u = zc[ZC_U_RX]
         if kc[KC_WA] > 0.0:
             zc[ZC_U_FILT] = kc[KC_WA] * zc[ZC_U_FILT] + (1.0 - kc[KC_WA]) * u
             u = zc[ZC_U_FILT]
+        if kc[KC_KW] > 0.0:
+            u = wave_drift_correct(u, zc, kc)
         b = kc[KC_B]
         xd = (math.sqrt(2.0 * b) * u - f_s) / b           # xd_s = (sqrt(2b) u_s - f_s) / b   (MODEL.md)
         w_s = u - math.sqrt(2.0 / b) * f_s                # w_s = u_s - sqrt(2/b) f_s
@@ -546,6 +578,40 @@ def slave_port(k, j, f_s, zc, kc, ring_f, ring_b):
     if mode == 1.0:                                       # f_s and E_in_s went out in slave_send
         ring_b[k % ring_b.shape[0], B_W] = w_send
     return x_rx, v_rx, a_rx
+
+
+@jit
+def wave_drift_correct(u, zc, kc):
+    """Wave drift compensation, the slave's side (ours; MODEL.md "Wave drift compensation"): the
+    received wave u_s (held, filtered) corrected before the slave's wave transform so that the reference
+    velocity xd_s = (sqrt(2b) u_s - f_s) / b gains k_w (x_m_rx - x_ref), k_w = ``wave_drift_gain``:
+
+        u_s' = u_s + k_w (x_m_rx - x_ref) sqrt(b / 2)
+
+    (x_m_rx the master position of the packet held, x_ref the slave's reference, the integral of
+    xd_s).  What the correction adds to the wave's energy, (u_s'^2 - u_s^2) T / 2, comes only from
+    the budget beyond KEEP samples of u_s (so that a late packet's held wave, :func:`slave_port`, finds
+    its energy), and in any case |u_s'| <= sqrt(2 (E_u_rx - E_u_s) / T) (exact budget): the wave energy the
+    slave's transform has taken, E_u_s = T/2 sum u_s'^2 (kept in E_OUT_S), never passes the energy
+    E_u_rx = T/2 sum u_m^2 that the master's forward wave carried through the packet held (the
+    master's E_IN_M, sent cumulative).  The forward line is then passive by this budget alone, whatever
+    was lost, and with the backward line E_channel = T/2 sum (u_m^2 - u_s'^2) + T/2 sum (w_s^2 - w_m^2)
+    >= 0 (the port identities f v = (u^2 - w^2) / 2, Niemeyer & Slotine 2004).  Returns u_s'; pc_s <-
+    xd_s - xd_s' [m/s], what the correction took off the reference velocity."""
+    T = kc[KC_T]
+    r = math.sqrt(0.5 * kc[KC_B])
+    u_c = u + kc[KC_KW] * (zc[ZC_X_RX] - zc[ZC_X_REF]) * r     # xd_s' = xd_s + k_w (x_m_rx - x_ref)
+    cap2 = 2.0 * (zc[ZC_E_IN_M_RX] - zc[ZC_E_OUT_S]) / T     # u_s'^2 T / 2 <= E_u_rx - E_u_s
+    extra = u * u + max(cap2 - kc[KC_KEEP] * u * u, 0.0)      # the correction's share: beyond KEEP u^2
+    if u_c * u_c > u * u and u_c * u_c > extra:
+        a = math.sqrt(extra)
+        u_c = a if u_c > 0.0 else -a
+    if u_c * u_c > cap2:
+        a = math.sqrt(max(cap2, 0.0))
+        u_c = a if u_c > 0.0 else -a
+    zc[ZC_E_OUT_S] += 0.5 * T * u_c * u_c
+    zc[ZC_PC_S] = (u - u_c) / r                                # sqrt(2b) / b = 1 / sqrt(b / 2)
+    return u_c
 
 
 @jit

@@ -74,6 +74,7 @@ __all__ = ["add_subcommand", "parse_address", "run_master", "run_slave"]
 HELLO_INTERVAL = 0.01         # s between the master's start-up hellos
 # the settings both sites must agree on, beside sim.T, the family and n (_Family.settings)
 AGREED_CHANNEL = ("passivity", "b_wave", "wave_filter", "tdpa_v_floor", "tdpa_b_max", "tdpa_drift_gain",
+                  "tdpa_reserve", "wave_drift_gain",
                   "a_filter", "rate", "jitter_buffer", "mmt_memory", "mmt_f_contact", "mmt_settle",
                   "mmt_surface_rate", "mmt_f_max", "mmt_k_max", "mmt_b_max")
 AGREED_1DOF = ("master.x0", "master.v0")

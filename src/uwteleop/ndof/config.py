@@ -519,6 +519,11 @@ class NdofConfig(ConfigBase):
             raise ConfigError("channel.passivity = 'mmt': model-mediated teleoperation is built for the "
                               "1-DOF system (its simulator, batch, real-time controllers and sites), not "
                               "yet per task axis of an n-DOF arm; use none, wave or tdpa here")
+        for key in ("tdpa_reserve", "wave_drift_gain"):
+            if getattr(self.channel, key) != 0.0:
+                raise ConfigError(f"channel.{key} = {getattr(self.channel, key)!r}: built and tested for "
+                                  "the 1-DOF system only, not yet per task axis of an n-DOF arm; use 0 (off) "
+                                  "here")
         nyquist = 0.5 / self.sim.T
         for key in ("velocity_cutoff", "master_velocity_cutoff", "force_cutoff"):
             fc = getattr(self.sensors, key)
