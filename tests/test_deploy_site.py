@@ -126,6 +126,9 @@ CHANNELS = [
     {"channel.delay_fwd": 0.01, "channel.delay_bwd": 0.01, "channel.passivity": "wave"},
     {"channel.delay_fwd": 0.01, "channel.delay_bwd": 0.01, "channel.passivity": "tdpa", "channel.loss": 0.05,
      "channel.burst": 3.0},
+    # the wave drift compensation (its budget travels in the packets' energy field) and the smooth TDPA
+    {"channel.preset": "tether", "channel.passivity": "wave", "channel.wave_drift_gain": 5.0},
+    {"channel.preset": "tether", "channel.passivity": "tdpa", "channel.tdpa_reserve": 0.2},
     # model-mediated: the slave site estimates the object, its messages carry the model, the master
     # site renders it (blocks.channel.mmt_estimate, mmt_render)
     {"channel.delay_fwd": 0.05, "channel.delay_bwd": 0.05, "channel.passivity": "mmt", "channel.rate": 100.0,
