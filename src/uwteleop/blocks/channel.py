@@ -48,6 +48,17 @@ Passivity layers (``passivity``):
   sample's output energy equals the remaining budget.  The master's added damping is capped at
   ``tdpa_b_max`` and its velocity floored at ``tdpa_v_floor`` (a device can render only so much).
 
+Opt-in, 0 = off (every result of before, bit for bit; MODEL.md, both ours):
+
+- ``wave_drift_gain`` k_w (wave drift compensation, :func:`wave_drift_correct`): the slave corrects its
+  received wave toward the received master position, u_s' = u_s + k_w (x_m_rx - x_ref) sqrt(b/2), and
+  holds a missing wave instead of zeroing it, both within the energy the master's forward wave carried
+  (T/2 sum u_m^2, sent cumulative in the energy field): T/2 sum u_s'^2 <= it at every sample, so
+  E_channel >= E_in_m - E_out_s >= 0 (the port identities f v = (u^2 - w^2)/2, Niemeyer & Slotine 2004).
+- ``tdpa_reserve`` D (TDPA without force steps, :func:`master_pc`): the master's budget B may be
+  overdrawn down to -D and the reflected force is faded by what is left, f' = f clip((B + D)/D, 0, 1),
+  in either direction of motion; the exact-budget guard then holds B + D >= 0: E_channel >= -D.
+
 Vectors: ``kc`` parameters (``KC_*``), ``zc`` state (``ZC_*``), the send histories ``ring_f`` (R_f,
 N_FWD) and ``ring_b`` (R_b, N_BWD) sized at run time, and the schedule (:func:`schedule`): the send
 sample of the newest packet each side holds at sample k (-1: none yet).

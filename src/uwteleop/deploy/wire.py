@@ -39,6 +39,9 @@ checks, in order: type, length (a message 16 bytes off with the other authentica
 authenticated" or "authenticated, this site has no key"), CRC, magic, version, kind, n (:func:`check`),
 then the tag (:class:`~uwteleop.deploy.session.Link`); a message that fails any of them is rejected and
 its payload never read.  The CRC catches corruption; only the tag says who sent it.
+
+With ``passivity = "wave"`` and ``wave_drift_gain`` > 0 the master's E_m is the energy its forward wave
+carried, T/2 sum u_m^2: the slave's budget for its drift correction (``blocks.channel.wave_drift_correct``).
 """
 
 from __future__ import annotations
