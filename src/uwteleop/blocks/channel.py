@@ -474,7 +474,10 @@ def master_send(k, zc, ring_f):
 @jit
 def master_pc(v_m, f_rx, zc, kc):
     """The master's side of the passivity layer: TDPA's damper on the reflected force (right to left,
-    E_in_s(t - d_bwd) - E_out_m(t) >= 0), then the master port's energies.  Returns f_s_rx."""
+    E_in_s(t - d_bwd) - E_out_m(t) >= 0; Ryu, Kwon, Hannaford 2004), then the master port's energies.
+    With ``tdpa_reserve`` D > 0 (ours, MODEL.md "TDPA without force steps") the budget B may go down to
+    -D and the force is first faded, f' = f clip((B + D) / D, 0, 1), whatever the sign of v_m; the same
+    exact-budget damper then keeps B + D >= 0, so E_in_s - E_out_m >= -D.  Returns f_s_rx."""
     T = kc[KC_T]
     f_s_rx = f_rx
     if kc[KC_MODE] == 2.0:
@@ -485,7 +488,7 @@ def master_pc(v_m, f_rx, zc, kc):
             # of motion: f' = f clip((budget + D) / D, 0, 1), continuous in the budget (no switch on
             # the sign of v_m); the exact-budget guard below then holds budget + D >= 0
             budget += kc[KC_RESERVE]
-            f_s_rx = f_rx * min(max(budget / kc[KC_RESERVE], 0.0), 1.0)
+            f_s_rx = f_rx * min(max(budget / kc[KC_RESERVE], 0.0), 1.0)     # f' = f clip((B+D)/D, 0, 1)
             zc[ZC_E_PC] += (f_s_rx - f_rx) * v_m * T
         out = -f_s_rx * v_m * T                           # energy this sample would give the master
         if out > 0.0 and out > budget:
@@ -611,7 +614,7 @@ def wave_drift_correct(u, zc, kc):
     xd_s - xd_s' [m/s], what the correction took off the reference velocity."""
     T = kc[KC_T]
     r = math.sqrt(0.5 * kc[KC_B])
-    u_c = u + kc[KC_KW] * (zc[ZC_X_RX] - zc[ZC_X_REF]) * r     # xd_s' = xd_s + k_w (x_m_rx - x_ref)
+    u_c = u + kc[KC_KW] * (zc[ZC_X_RX] - zc[ZC_X_REF]) * r     # u_s' = u_s + k_w drift sqrt(b/2) (ours)
     cap2 = 2.0 * (zc[ZC_E_IN_M_RX] - zc[ZC_E_OUT_S]) / T     # u_s'^2 T / 2 <= E_u_rx - E_u_s
     extra = u * u + max(cap2 - kc[KC_KEEP] * u * u, 0.0)      # the correction's share: beyond KEEP u^2
     if u_c * u_c > u * u and u_c * u_c > extra:
