@@ -147,6 +147,8 @@ def test_batch_equals_single_runs_with_channels():
              {"channel.passivity": "wave", "channel.delay_fwd": 0.02, "channel.delay_bwd": 0.01,
               "channel.rate": 200.0},
              {"channel.passivity": "mmt", "channel.preset": "acoustic", "channel.range": 100.0},
+             {"channel.passivity": "wave", "channel.preset": "tether", "channel.wave_drift_gain": 5.0},
+             {"channel.passivity": "tdpa", "channel.preset": "tether", "channel.tdpa_reserve": 0.2},
              {}]
     base = uwteleop.get_scenario("contact").config()
     cfgs = [base.with_overrides({**c, "sim.t_final": 1.0}) for c in cases]
