@@ -304,6 +304,23 @@ def test_wave_drift_compensation_keeps_the_channel_passive_and_cuts_the_drift():
     assert on.diverged is None
 
 
+@pytest.mark.parametrize("link", [
+    {"channel.delay_fwd": 0.1, "channel.delay_bwd": 0.1, "channel.jitter": 0.01, "channel.loss": 0.1,
+     "channel.burst": 3.0, "channel.rate": 100.0},
+    {"channel.delay_fwd": 0.05, "channel.delay_bwd": 0.05, "channel.wave_filter": 0.0, "channel.loss": 0.05}])
+def test_wave_drift_compensation_is_passive_with_loss_rate_and_no_filter(link):
+    """The budget argument needs neither the filter nor a packet every sample: a packet's mean wave
+    used for its interval carries at most the interval's energy (Cauchy-Schwarz), and held waves are
+    paid from the budget; E_channel >= E_in_m - E_out_s >= 0 at every sample, in contact."""
+    tr = _sim("contact", **link, **{"channel.passivity": "wave", "channel.wave_drift_gain": 5.0,
+                                    "sim.t_final": 5.0})
+    tol = 1e-9 * max(1.0, float(np.abs(tr["E_channel"]).max()))
+    budget = tr["E_in_m"] - tr["E_out_s"]
+    assert budget.min() >= -tol
+    assert np.all(tr["E_channel"] >= budget - tol)
+    assert np.any(tr["pc_s"] != 0.0)                       # the correction acted
+
+
 def test_smooth_tdpa_fades_the_force_by_the_loan_it_has_drawn():
     """master_pc with tdpa_reserve D: f' = f clip((B + D) / D, 0, 1) for the budget B = E_in_s_rx -
     E_out_m, in either direction of motion, and the sample never draws more than B + D."""
