@@ -705,6 +705,9 @@ CASES += [
     Case("emulate-duration-nan", ["emulate", "alpha5", "--duration", "nan"], match=r"--duration nan"),
     Case("emulate-duration-huge", ["emulate", "alpha5", "--duration", "1e9"], match=r"\(0, 3600\] s"),
     Case("emulate-bad-set", ["emulate", "alpha5", "--set", "asmc.K_d=nan"], match="asmc.K_d"),
+    Case("emulate-cpu-absent", ["emulate", "alpha5", "--cpu", "4096"],
+         match="--cpu 4096: not a CPU this process may use"),
+    Case("emulate-cpu-word", ["emulate", "alpha5", "--cpu", "one"], match="invalid int value"),
 ]
 
 

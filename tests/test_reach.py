@@ -494,7 +494,10 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
     """5 s: ``uwteleop emulate alpha5`` (malformed frames injected), ``serve slave --plant alpha5 --arm
     udp://...`` and ``serve master``, three processes; the slave's tracking within 2x of the n-DOF
     simulator's for the same scenario and duration (asserted on a quiet machine: machine_load).
-    ``--spin 0``: three processes on two cores, the sites' busy-wait would take the emulator's CPU."""
+    ``--spin 0``: three processes on two cores, the sites' busy-wait would take the emulator's CPU; with
+    two CPUs or more the slave (site and driver) has one to itself, the master and the emulator share
+    another (``--cpu``: 1.4-2.5x the simulator's error against 2.9-3.5x unpinned, alternated,
+    docs/deployment.md)."""
     from machine_load import reference_loop
     from test_deploy_bridge import assert_on_time_or_skip_if_loaded, wall_clock_checks
 
@@ -517,13 +520,15 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
         return (tmp_path / f"{name}.err").read_text()
 
     common = ["--scenario", SCENARIO, "--duration", "5", "--wait", "120", "--timeout", "1.0", "--spin", "0"]
+    cpus = sorted(os.sched_getaffinity(0))
+    pin_s, pin_m = ([f"--cpu={cpus[0]}"], [f"--cpu={cpus[1]}"]) if len(cpus) >= 2 else ([], [])
     try:
         emu = start("emu", "emulate", "alpha5", "--listen", f"127.0.0.1:{arm}", "--scenario", SCENARIO,
-                    "--duration", "60", "--inject", "bad-crc", "--every", "50")
+                    "--duration", "60", "--inject", "bad-crc", "--every", "50", *pin_m)
         slave = start("slave", "serve", "slave", "--listen", f"127.0.0.1:{port}", "--plant", "alpha5",
-                      "--arm", f"udp://127.0.0.1:{arm}", "--out", str(tmp_path / "s"), *common)
+                      "--arm", f"udp://127.0.0.1:{arm}", "--out", str(tmp_path / "s"), *common, *pin_s)
         master = start("master", "serve", "master", "--connect", f"127.0.0.1:{port}", "--out",
-                       str(tmp_path / "m"), *common)
+                       str(tmp_path / "m"), *common, *pin_m)
         assert master.wait(timeout=400) == 0, stderr("master")
         assert slave.wait(timeout=120) == 0, stderr("slave")
         assert emu.poll() is None, stderr("emu")                   # still serving

@@ -1044,17 +1044,23 @@ def _arm_option(args, site) -> dict:
 # --------------------------------------------------------------------------------------------------
 # real-time set-up (--cpu, --mlockall, --rt-priority)
 # --------------------------------------------------------------------------------------------------
+def pin_cpu(cpu: int) -> None:
+    """This process on CPU ``cpu`` alone (``sched_setaffinity``; ``--cpu`` of ``serve`` and ``emulate``),
+    refused with one line naming the CPUs it may use."""
+    cpus = os.sched_getaffinity(0)
+    if cpu not in cpus:
+        usable = ", ".join(map(str, sorted(cpus)))
+        raise ConfigError(f"--cpu {cpu}: not a CPU this process may use ({usable})")
+    os.sched_setaffinity(0, {cpu})
+
+
 def _realtime_setup(args) -> None:
     """Before the warm-up: pin the process to ``--cpu`` (``sched_setaffinity``), lock its memory
     (``--mlockall``: ``mlockall(MCL_CURRENT | MCL_FUTURE)``, no page fault in the loop), and check that
     ``--rt-priority`` may be set (set, then put back: the warm-up's compilation must not run at a
     real-time priority).  Each refused with one line that says what the system needs."""
     if args.cpu is not None:
-        cpus = os.sched_getaffinity(0)
-        if args.cpu not in cpus:
-            usable = ", ".join(map(str, sorted(cpus)))
-            raise ConfigError(f"--cpu {args.cpu}: not a CPU this process may use ({usable})")
-        os.sched_setaffinity(0, {args.cpu})
+        pin_cpu(args.cpu)
     if args.mlockall:
         import ctypes
 

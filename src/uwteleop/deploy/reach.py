@@ -772,9 +772,11 @@ def serve_emulator(emu: Alpha5Emulator, sock: socket.socket, stop=None, say=True
 def cmd_emulate(args) -> int:
     from ..config.kinds import kind_of
     from ..config.resolve import resolve_scenario
-    from .bridge import parse_address
+    from .bridge import parse_address, pin_cpu
 
     listen = parse_address(args.listen, "--listen")
+    if args.cpu is not None:
+        pin_cpu(args.cpu)
     if not (math.isfinite(args.duration) and 0.0 < args.duration <= 3600.0):
         raise ConfigError(f"--duration {args.duration!r}: must be in (0, 3600] s")
     if args.every < 1:
@@ -810,4 +812,6 @@ def add_subcommand(sub) -> None:
     q.add_argument("--inject", choices=sorted(INJECT), default=None,
                    help="add one malformed frame of this kind to every --every-th answer (tests)")
     q.add_argument("--every", type=int, default=10, metavar="K", help="see --inject (default 10)")
+    q.add_argument("--cpu", type=int, default=None, metavar="N",
+                   help="pin the process to CPU N (on two cores: beside the master, the slave alone)")
     q.set_defaults(func=cmd_emulate)
