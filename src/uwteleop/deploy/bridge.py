@@ -572,8 +572,8 @@ def _settings_error(fam: _Family, theirs: dict, peer: str, addr) -> UwteleopErro
 
 
 class _Announcer:
-    """While a site builds and warms its compiled code up (minutes on a cold cache), a thread that tells the peer
-    it is there: the master sends its settings to the slave every :data:`ANNOUNCE_EVERY` s, the slave
+    """While a site builds and warms its compiled code up (minutes on a cold cache), a thread that tells
+    the peer it is there: the master sends its settings to the slave every :data:`ANNOUNCE_EVERY` s, the slave
     answers each master's settings with its own.  Each waiting site counts a peer's settings (that agree)
     as an answer (:func:`_wait_for_hello`, :func:`_wait_for_slave`: ``--wait`` is the silence allowed,
     not the warm-up's time), so that two sites started together on a cold cache find each other

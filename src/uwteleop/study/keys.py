@@ -111,7 +111,8 @@ def config_for(base: Config, row: Mapping[str, Any]) -> Config:
         current = getattr(base, s)
         # the section's shorthands as with_overrides applies them (a new range on an acoustic link
         # moves its delays: blocks.channel.ChannelParams.expand)
-        f = type(current).expand(f, {fd.name: getattr(current, fd.name) for fd in dataclasses.fields(current)})
+        now = {fd.name: getattr(current, fd.name) for fd in dataclasses.fields(current)}
+        f = type(current).expand(f, now)
         sections[s] = (current, f)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")     # the boundary-layer warning: the study reports chattering
