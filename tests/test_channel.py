@@ -67,6 +67,33 @@ def test_bernoulli_and_burst_loss_statistics():
     assert abs(bursts.mean() - 4.0) < 5 * bursts.std() / math.sqrt(bursts.size)   # geometric, mean 4
 
 
+def test_bursts_are_counted_in_packets_at_a_packet_rate():
+    """At 4 packets/s (the acoustic preset) a burst of mean length 3 is 3 packets (0.75 s of silence),
+    not 3 samples: the chain steps once per packet. Read back from the schedule: the send indices a
+    receiver ever holds are the packets that arrived; the rest of the sent ones were lost."""
+    n = 2_000_000
+    ch = Config().with_overrides({"channel.delay_fwd": 0.01, "channel.rate": 4.0, "channel.loss": 0.1,
+                                  "channel.burst": 3.0}).channel
+    sched = C.schedule(ch, T, n, seed=5)
+    n_hold = 250
+    sent = np.arange(0, n - 20, n_hold)                     # the packets that had time to arrive
+    got = np.isin(sent, np.unique(sched[:, 0]))
+    lost = ~got
+    assert abs(lost.mean() - 0.1) < 0.02
+    edges = np.diff(np.concatenate([[0], lost.astype(np.int8), [0]]))
+    bursts = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    assert abs(bursts.mean() - 3.0) < 5 * bursts.std() / math.sqrt(bursts.size), bursts.mean()
+    # every sample a packet: the chain over the samples, as before (bit for bit)
+    full = Config().with_overrides({"channel.delay_fwd": 0.01, "channel.loss": 0.1,
+                                    "channel.burst": 3.0}).channel
+    rng = np.random.default_rng([5, 7])
+    u = rng.random((4, 10_001))
+    lost_full = C._losses(10_001, 0.1, 3.0, u[0])
+    k = np.arange(10_001)
+    rx = C._receiver(10_000, ~lost_full, k + 10)
+    np.testing.assert_array_equal(C.schedule(full, T, 10_000, seed=5)[:, 0], rx)
+
+
 def test_jitter_rate_and_seed():
     ch = Config().with_overrides({"channel.delay_fwd": 0.01, "channel.jitter": 0.005}).channel
     n = 100_000

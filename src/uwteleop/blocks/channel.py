@@ -346,15 +346,26 @@ def ring_sizes(ch: ChannelParams, T: float) -> tuple[int, int]:
 # The link's schedule (time-only, numpy, once per run)
 # --------------------------------------------------------------------------------------------------
 def _losses(n: int, loss: float, burst: float, u: np.ndarray) -> np.ndarray:
-    """Lost flags of n packets from uniform draws u: Bernoulli(loss), or a Gilbert-Elliott chain whose
-    bad state (all lost) lasts ``burst`` packets on average, with the stationary loss ``loss``."""
+    """Lost flags of n packets from uniform draws u (one per packet): Bernoulli(loss), or a
+    Gilbert-Elliott chain whose bad state (all lost) lasts ``burst`` packets on average, with the
+    stationary loss ``loss``.  The chain steps once per *packet* (:func:`schedule` passes the draws of
+    the samples a packet is sent at): at a packet rate it stepped once per sample, and a burst of 3
+    lasted 3 ms, not 3 packets (at the acoustic preset's 4 packets/s the losses were independent:
+    1.12 packets per burst, measured)."""
     if loss == 0.0:
         return np.zeros(n, dtype=bool)
     if burst == 1.0:
         return u < loss
+    return _gilbert_elliott(np.ascontiguousarray(u[:n]), loss, burst)
+
+
+@jit
+def _gilbert_elliott(u, loss, burst):
+    """:func:`_losses`' chain, compiled (one step per packet: 60 001 in a 60 s run at every sample)."""
+    n = u.shape[0]
     r = 1.0 / burst                      # bad -> good
     p = loss * r / (1.0 - loss)          # good -> bad: stationary P(bad) = p / (p + r) = loss
-    lost = np.empty(n, dtype=bool)
+    lost = np.empty(n, dtype=np.bool_)
     bad = u[0] < loss                    # start in the stationary distribution
     for i in range(n):
         lost[i] = bad
@@ -401,7 +412,8 @@ def schedule(ch: ChannelParams, T: float, n_samples: int, seed: int) -> np.ndarr
     out = []
     for d, row in ((ls["n_fwd"], 0), (ls["n_bwd"], 1)):
         sent = (k % ls["n_hold"]) == 0
-        sent &= ~_losses(n, ch.loss, ch.burst, u[row])
+        at = np.flatnonzero(sent)                                       # the packets, one draw each
+        sent[at[_losses(at.size, ch.loss, ch.burst, u[row][at])]] = False
         jit = np.zeros(n, dtype=np.int64)
         if ch.jitter > 0.0:
             e = -ch.jitter * np.log1p(-u[row + 2])                       # exponential, mean jitter
