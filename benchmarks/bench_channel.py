@@ -8,7 +8,9 @@ Measures:
 - the batch engine on a Monte Carlo of 10 000 ten-second runs drawn over channel.delay_fwd,
   channel.delay_bwd, asmc.K_d and asmc.Lambda, in trajectory-seconds per second; target >= 10 000;
 - the same with every member's own added-mass amplitude (slave.m_ad_amp drawn): the time-only signals
-  are tabulated as shapes and their amplitudes are parameters, so the members share one table.
+  are tabulated as shapes and their amplitudes are parameters, so the members share one table;
+- issue 22's study: delay, bursty loss and passivity layer (none, wave, TDPA, MMT) drawn per member over
+  an acoustic modem's packet rate; target >= 10 000.
 Prints a Markdown report (copy it into benchmarks/RESULTS.md).
 """
 
@@ -33,18 +35,31 @@ from uwteleop.engine.batch import run_batch  # noqa: E402
 from uwteleop.scenarios import get_scenario  # noqa: E402
 
 
-def monte_carlo(n: int, seed: int, m_ad_drawn: bool) -> list:
+LAYERS = ("none", "wave", "tdpa", "mmt")
+
+
+def monte_carlo(n: int, seed: int, m_ad_drawn: bool, link: bool = False) -> list:
+    """``link``: issue 22's study instead -- delay both ways, loss in bursts of 3 packets and the
+    passivity layer drawn per member, over the acoustic modem's 4 packets/s and 0.15 s jitter buffer."""
     rng = np.random.default_rng(seed)
     base = get_scenario("contact").config()
+    if link:
+        base = base.with_overrides({"channel.rate": 4.0, "channel.jitter": 0.05,
+                                    "channel.jitter_buffer": 0.15, "channel.burst": 3.0})
     cfgs = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for _ in range(n):
+        for i in range(n):
             o = {"channel.delay_fwd": float(rng.uniform(0.0, 0.03)),
                  "channel.delay_bwd": float(rng.uniform(0.0, 0.03)),
                  "asmc.K_d": float(rng.uniform(50.0, 200.0)), "asmc.Lambda": float(rng.uniform(40.0, 100.0))}
             if m_ad_drawn:
                 o["slave.m_ad_amp"] = float(rng.uniform(2.0, 8.0))
+            if link:
+                d = float(rng.uniform(0.0, 0.7))
+                o = {"channel.delay_fwd": d, "channel.delay_bwd": d,
+                     "channel.loss": float(rng.uniform(0.0, 0.3)),
+                     "channel.passivity": LAYERS[i % len(LAYERS)]}
             cfgs.append(base.with_overrides(o))
     return cfgs
 
@@ -65,8 +80,8 @@ def main() -> None:
     t_delay = statistics.median(timed(lambda: uwteleop.simulate(delayed), repeats))
 
     rows = []
-    for drawn in (False, True):
-        cfgs = monte_carlo(n_mc, 1, drawn)
+    for drawn in (False, True, "link"):
+        cfgs = monte_carlo(n_mc, 1, drawn is True, link=drawn == "link")
         run_batch(cfgs[:8])                            # compile
         t0 = time.perf_counter()
         res = run_batch(cfgs)
@@ -85,7 +100,9 @@ def main() -> None:
     print("| batch: Monte Carlo over delays and gains | runs | wall [s] | trajectory-s per s | diverged |")
     print("|---|---:|---:|---:|---:|")
     for drawn, n, wall, rate, ndiv in rows:
-        what = "+ slave.m_ad_amp drawn per member" if drawn else "delays, K_d, Lambda drawn"
+        what = ("delay (0-0.7 s both ways), loss (0-30 %, bursts of 3 packets), layer (none/wave/TDPA/MMT) "
+                "drawn, 4 packets/s" if drawn == "link" else
+                "+ slave.m_ad_amp drawn per member" if drawn else "delays, K_d, Lambda drawn")
         print(f"| {what} | {n} | {wall:.2f} | {rate:,.0f} (target >= 10 000) | {ndiv} |")
 
 
