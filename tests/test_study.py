@@ -270,3 +270,27 @@ def test_run_configs_equal_with_overrides():
         _config_for(base, {"asmc.K_d": -3.0})
     with pytest.raises(uwteleop.ConfigError, match="dob.tau_c"):
         _config_for(base, {"dob.tau_c": 0.001})
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_script_without_the_main_guard_is_told_why_its_workers_did_not_start(tmp_path):
+    """``workers=2`` from a script that does not guard its study with ``if __name__ == "__main__":``:
+    the spawned workers re-import the script and die, and Dask says only "Nanny failed to start";
+    uwteleop's error names the cause and the fix (measured: a user's first Dask study script)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "study_script.py"
+    script.write_text('import uwteleop\nuwteleop.sweep("free", {"asmc.K_d": [100.0, 200.0]}, '
+                      'overrides={"sim.t_final": 1.0, "sim.t_transient": 0.5}, workers=2)\n')
+    src = str(Path(uwteleop.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=240)
+    assert r.returncode != 0
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("uwteleop.errors.UwteleopError: workers = 2: the local Dask worker processes did "
+                           "not start"), last
+    assert 'if __name__ == "__main__":' in last and "study_script.py" in last

@@ -14,9 +14,10 @@ import contextlib
 import math
 import socket
 import struct
+import sys
 import time
 
-from ..errors import ConfigError
+from ..errors import ConfigError, UwteleopError
 
 MAX_HANDSHAKE_BYTES = 64 << 20     # a Dask handshake is a few hundred bytes; junk announces exabytes
 
@@ -42,8 +43,19 @@ def dask_client(scheduler, workers: int | None, timeout: float):
         nw = int(workers) if workers is not None else 2
         if nw <= 0:
             raise ConfigError(f"workers = {workers!r}: must be >= 1")
-        cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        try:
+            cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
+        except RuntimeError as exc:
+            # the worker processes start by re-importing the script that made them (multiprocessing's
+            # spawn): a script without the guard starts the study again in each, and they die
+            main = sys.modules.get("__main__")
+            script = getattr(main, "__file__", None)
+            hint = (f" the usual cause: a script that runs a study with workers = {nw} must start it "
+                    f"under `if __name__ == \"__main__\":` (the worker processes re-import {script})"
+                    if script else "")
+            raise UwteleopError(f"workers = {nw}: the local Dask worker processes did not start "
+                                f"({exc});{hint or ' see the lines above for the cause'}") from None
         try:
             with Client(cluster, set_as_default=False) as client:
                 yield client
