@@ -487,6 +487,34 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+class _Cli:
+    """``uwteleop`` commands started as processes (this checkout's source first on their path), each
+    with its stderr in ``tmp/NAME.err``; :meth:`stop` ends those still running."""
+
+    def __init__(self, tmp: Path):
+        src = str(Path(R.__file__).resolve().parents[2])
+        self.env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        self.tmp = tmp
+        self.procs = []
+
+    def start(self, name: str, *args) -> subprocess.Popen:
+        err = open(self.tmp / f"{name}.err", "w")          # noqa: SIM115 (closed in stop)
+        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *args], env=self.env,
+                             stdout=subprocess.DEVNULL, stderr=err)
+        self.procs.append((p, err))
+        return p
+
+    def stderr(self, name: str) -> str:
+        return (self.tmp / f"{name}.err").read_text()
+
+    def stop(self) -> None:
+        for p, err in self.procs:
+            if p.poll() is None:
+                p.terminate()
+            p.wait(timeout=20)
+            err.close()
+
+
 @pytest.mark.slow
 @pytest.mark.serial
 @pytest.mark.timeout(600)
@@ -503,21 +531,10 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
 
     from uwteleop.ndof.engine import simulate_config
 
-    src = str(Path(R.__file__).resolve().parents[2])
-    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
     arm, port = free_port(), free_port()
     load = reference_loop()
-    procs = []
-
-    def start(name, *args):
-        err = open(tmp_path / f"{name}.err", "w")          # noqa: SIM115 (closed below)
-        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *args], env=env,
-                             stdout=subprocess.DEVNULL, stderr=err)
-        procs.append((p, err))
-        return p
-
-    def stderr(name):
-        return (tmp_path / f"{name}.err").read_text()
+    procs = _Cli(tmp_path)
+    start, stderr = procs.start, procs.stderr
 
     common = ["--scenario", SCENARIO, "--duration", "5", "--wait", "120", "--timeout", "1.0", "--spin", "0"]
     cpus = sorted(os.sched_getaffinity(0))
@@ -533,11 +550,7 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
         assert slave.wait(timeout=120) == 0, stderr("slave")
         assert emu.poll() is None, stderr("emu")                   # still serving
     finally:
-        for p, err in procs:
-            if p.poll() is None:
-                p.terminate()
-            p.wait(timeout=20)
-            err.close()
+        procs.stop()
     assert "error" not in stderr("slave") and "Traceback" not in stderr("emu")
     ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
@@ -572,20 +585,9 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
     machine's slack) with one line naming the joints, code 2; the master runs on into "link lost"."""
     import time
 
-    src = str(Path(R.__file__).resolve().parents[2])
-    env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
     arm, port = free_port(), free_port()
-    procs = []
-
-    def start(name, *args):
-        err = open(tmp_path / f"{name}.err", "w")          # noqa: SIM115 (closed below)
-        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *args], env=env,
-                             stdout=subprocess.DEVNULL, stderr=err)
-        procs.append((p, err))
-        return p
-
-    def stderr(name):
-        return (tmp_path / f"{name}.err").read_text()
+    procs = _Cli(tmp_path)
+    start, stderr = procs.start, procs.stderr
 
     common = ["--scenario", SCENARIO, "--duration", "6", "--wait", "120", "--timeout", "0.5", "--spin", "0"]
     try:
@@ -607,11 +609,7 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
         assert slave.wait(timeout=120) == 2
         assert master.wait(timeout=120) == 0, stderr("master")
     finally:
-        for p, err in procs:
-            if p.poll() is None:
-                p.terminate()
-            p.wait(timeout=20)
-            err.close()
+        procs.stop()
     err = [ln for ln in stderr("slave").splitlines() if ln.startswith("error:")]
     assert err == [f"error: Reach Alpha 5 at udp://127.0.0.1:{arm}: no reply within 500 ms from axis_e "
                    "(device 0x05: no POSITION), axis_d (device 0x04: no POSITION), axis_c (device 0x03: no "
