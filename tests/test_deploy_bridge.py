@@ -35,16 +35,18 @@ def free_port() -> int:
 
 
 class Processes:
-    """Started ``uwteleop serve`` processes, each with its stderr in a file; all killed at the end."""
+    """Started ``uwteleop serve`` processes (``uwteleop COMMAND`` with ``command=()``: the args name it),
+    each with its stderr in a file; all killed at the end."""
 
-    def __init__(self, tmp: Path):
+    def __init__(self, tmp: Path, command: tuple = ("serve",)):
         self.tmp = tmp
+        self.command = command
         self.procs = []
 
     def start(self, name: str, *args) -> subprocess.Popen:
         env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
         err = open(self.tmp / f"{name}.err", "w")          # noqa: SIM115 (closed in stop_all)
-        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", "serve", *args], env=env,
+        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *self.command, *args], env=env,
                              stdout=subprocess.DEVNULL, stderr=err)
         self.procs.append((p, err))
         return p

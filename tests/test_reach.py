@@ -11,10 +11,7 @@ import json
 import os
 import socket
 import struct
-import subprocess
-import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -487,32 +484,9 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-class _Cli:
-    """``uwteleop`` commands started as processes (this checkout's source first on their path), each
-    with its stderr in ``tmp/NAME.err``; :meth:`stop` ends those still running."""
-
-    def __init__(self, tmp: Path):
-        src = str(Path(R.__file__).resolve().parents[2])
-        self.env = dict(os.environ, PYTHONPATH=src + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        self.tmp = tmp
-        self.procs = []
-
-    def start(self, name: str, *args) -> subprocess.Popen:
-        err = open(self.tmp / f"{name}.err", "w")          # noqa: SIM115 (closed in stop)
-        p = subprocess.Popen([sys.executable, "-m", "uwteleop.cli", *args], env=self.env,
-                             stdout=subprocess.DEVNULL, stderr=err)
-        self.procs.append((p, err))
-        return p
-
-    def stderr(self, name: str) -> str:
-        return (self.tmp / f"{name}.err").read_text()
-
-    def stop(self) -> None:
-        for p, err in self.procs:
-            if p.poll() is None:
-                p.terminate()
-            p.wait(timeout=20)
-            err.close()
+def _bridge_tests():
+    import test_deploy_bridge as TB      # its process helpers (the tests directory is on sys.path)
+    return TB
 
 
 @pytest.mark.slow
@@ -533,7 +507,7 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
 
     arm, port = free_port(), free_port()
     load = reference_loop()
-    procs = _Cli(tmp_path)
+    procs = _bridge_tests().Processes(tmp_path, command=())
     start, stderr = procs.start, procs.stderr
 
     common = ["--scenario", SCENARIO, "--duration", "5", "--wait", "120", "--timeout", "1.0", "--spin", "0"]
@@ -550,7 +524,7 @@ def test_emulator_slave_and_master_over_loopback_track_like_the_simulator(tmp_pa
         assert slave.wait(timeout=120) == 0, stderr("slave")
         assert emu.poll() is None, stderr("emu")                   # still serving
     finally:
-        procs.stop()
+        procs.stop_all()
     assert "error" not in stderr("slave") and "Traceback" not in stderr("emu")
     ms = json.loads((tmp_path / "m" / "metrics.json").read_text())
     ss = json.loads((tmp_path / "s" / "metrics.json").read_text())
@@ -586,7 +560,7 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
     import time
 
     arm, port = free_port(), free_port()
-    procs = _Cli(tmp_path)
+    procs = _bridge_tests().Processes(tmp_path, command=())
     start, stderr = procs.start, procs.stderr
 
     common = ["--scenario", SCENARIO, "--duration", "6", "--wait", "120", "--timeout", "0.5", "--spin", "0"]
@@ -609,7 +583,7 @@ def test_an_arm_that_goes_silent_stops_the_slave_within_its_timeout_holding(tmp_
         assert slave.wait(timeout=120) == 2
         assert master.wait(timeout=120) == 0, stderr("master")
     finally:
-        procs.stop()
+        procs.stop_all()
     err = [ln for ln in stderr("slave").splitlines() if ln.startswith("error:")]
     assert err == [f"error: Reach Alpha 5 at udp://127.0.0.1:{arm}: no reply within 500 ms from axis_e "
                    "(device 0x05: no POSITION), axis_d (device 0x04: no POSITION), axis_c (device 0x03: no "
